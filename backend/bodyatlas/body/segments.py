@@ -36,6 +36,9 @@ import trimesh
 
 from bodyatlas.body.template import Template, cache_dir, load_template
 
+# Bumped whenever a change to the cut planes changes segment results (keys cached inertia).
+SEGMENTATION_VERSION = 2
+
 # (segment, parent segment, bone whose head is the proximal joint, bone whose head is the distal end)
 SEGMENT_TREE = (
     ("trunk", None, "root", "neck01"),
