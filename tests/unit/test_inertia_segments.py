@@ -152,3 +152,39 @@ def test_wrong_vertex_arrays_are_refused(template):
     bad[5] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         segment_meshes(bad)
+
+
+def test_hip_plane_is_zatsiorskys_brief_line(bodies):
+    """The trunk-thigh cut: through the crotch at 37 deg to the sagittal plane, so the lateral hip above
+    the hip joint centre goes with the thigh and the midline above the crotch stays with the trunk."""
+    from bodyatlas.body.landmarks import LANDMARKS
+    from bodyatlas.body.segments import iliospinale_plane, segment_manifolds
+
+    for v in bodies:
+        solids = segment_manifolds(v)
+        j = joint_centres(v)
+        lateral = j["upperleg01.L"] - j["upperleg01.R"]
+        lateral /= np.linalg.norm(lateral)
+        for side, sign in (("l", 1.0), ("r", -1.0)):
+            point, normal = iliospinale_plane(v, j, side)
+            assert np.allclose(point, v[LANDMARKS["crotch"]])
+            # angle between the cut plane and the sagittal plane = angle between their normals
+            assert np.degrees(np.arccos(abs(np.dot(normal, lateral)))) == pytest.approx(37.0, abs=1e-6)
+            hjc = j[f"upperleg01.{side.upper()}"]
+            thigh, trunk = _contains(solids[f"thigh_{side}"]), _contains(solids["trunk"])
+            # 30 mm above the hip joint centre and 15 mm out: thigh; on the midline 40 mm above the crotch: trunk
+            beside = hjc + 15.0 * sign * lateral + np.array([0.0, 0.0, 30.0])
+            above_crotch = point + np.array([0.0, 0.0, 40.0])
+            assert thigh(beside) and not trunk(beside)
+            assert trunk(above_crotch) and not thigh(above_crotch)
+
+
+def _contains(solid):
+    """point -> whether it lies inside the closed manifold (a 1 mm cube around it is inside its volume)."""
+    import manifold3d
+
+    def inside(point):
+        probe = manifold3d.Manifold.cube([1.0, 1.0, 1.0], center=True).translate(tuple(float(c) for c in point))
+        return (solid ^ probe).volume() > 0.5
+
+    return inside

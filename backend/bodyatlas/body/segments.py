@@ -9,11 +9,24 @@ left out) is labelled with the segment that carries most of its skin weight,
     label(v) = argmax_s  sum_{b in bones(s)} w_{v,b}.
 
 Between a segment and its parent the label boundary is a ring of vertices around the
-joint. Every joint plane passes through the joint centre c; its normal n (towards the
-child) is, per joint (`JOINT_PLANE`), the direction of least variance of that ring (the
-oblique acromion-to-axilla plane of the shoulder, the neck's base), or perpendicular to
-a bone (hip, knee, elbow, wrist, ankle). Ring indices are computed once on the
-template, so the planes follow every body's own shape and pose.
+joint. Every joint plane but the hip's passes through the joint centre c; its normal n
+(towards the child) is, per joint (`JOINT_PLANE`), the direction of least variance of
+that ring (the oblique acromion-to-axilla plane of the shoulder, the neck's base), or
+perpendicular to a bone (knee, elbow, wrist, ankle). Ring indices are computed once on
+the template, so the planes follow every body's own shape and pose.
+
+The hip follows Zatsiorsky & Seluyanov's gamma-scan segmentation, whose thigh de Leva's
+mass fractions describe: the thigh is separated from the trunk by the plane through the
+anterior superior iliac spine (iliospinale) inclined at 37 degrees to the sagittal plane,
+the line of a brief's leg opening. The plane holds the body's antero-posterior axis a
+(so it cuts the front and the buttock at the same height), and its normal is
+
+    n = cos(37 deg) l - sin(37 deg) u      (l: towards the thigh's side, u: up),
+
+so it rises 1 / tan(37 deg) = 1.33 mm per mm outwards. Skin shows no iliac spine, so the
+plane is laid through the crotch point, where it meets the midline: on the template the
+plane then passes 7 mm from the iliospinale that Bell et al. (1990)'s pelvic proportions
+place from the hip joint centres.
 
 Segments are peeled from the closed body mesh, proximal first: the current piece is
 split by the child's joint plane {x : (x - c) . n = 0}; the parts on the child's side
@@ -34,10 +47,11 @@ import numpy as np
 import scipy.sparse as sp
 import trimesh
 
+from bodyatlas.body.landmarks import LANDMARKS
 from bodyatlas.body.template import Template, cache_dir, load_template
 
 # Bumped whenever a change to the cut planes changes segment results (keys cached inertia).
-SEGMENTATION_VERSION = 2
+SEGMENTATION_VERSION = 3
 
 # (segment, parent segment, bone whose head is the proximal joint, bone whose head is the distal end)
 SEGMENT_TREE = (
@@ -64,13 +78,15 @@ SEGMENT_END_BONE = {s: e for s, _, _, e in SEGMENT_TREE}
 # How each joint plane is oriented (it always passes through the joint centre):
 # "ring": parallel to the least-squares plane of the skin-weight boundary ring (the
 #   oblique anatomical planes of the shoulder (acromion to axilla) and of the neck);
-# "child": perpendicular to the segment's own bone (hip: a plane across the femur at the
-#   hip joint centre, which leaves the buttock with the thigh as in the gamma-scan data);
+# "iliospinale": Zatsiorsky's hip plane (see the module docstring), through the crotch;
+# "child": perpendicular to the segment's own bone (an alternative at the hip: across the
+#   femur at the hip joint centre);
 # "parent": perpendicular to the parent bone (wrist, ankle: the hand and foot turn away
 #   from the forearm and shank, and the cut must not take the heel or the wrist bones);
 # "bisector": perpendicular to the mean of the two bone directions (elbow, knee).
-JOINT_PLANE = {"head": "ring", "upper_arm": "ring", "thigh": "child", "forearm": "bisector",
+JOINT_PLANE = {"head": "ring", "upper_arm": "ring", "thigh": "iliospinale", "forearm": "bisector",
                "shank": "bisector", "hand": "parent", "foot": "parent"}
+HIP_PLANE_TILT_DEG = 37.0  # Zatsiorsky's thigh plane: its angle to the sagittal plane
 
 # Bone name prefixes -> segment kind (sided bones get _l / _r).
 _BONE_PREFIX_SEGMENT = (
@@ -159,6 +175,10 @@ def joint_planes(vertices: np.ndarray, segmentation: Segmentation | None = None)
         along_parent = _unit(centre - joints[SEGMENT_JOINT_BONE[parent]])
         along_child = _unit(joints[SEGMENT_END_BONE[child]] - centre)
         kind = JOINT_PLANE[child.rsplit("_", 1)[0] if child.endswith(("_l", "_r")) else child]
+        if kind == "iliospinale":
+            centre, normal = iliospinale_plane(v, joints, "l" if child.endswith("_l") else "r")
+            planes[child] = (centre, normal)
+            continue
         if kind == "parent":
             normal = along_parent
         elif kind == "child":
@@ -259,6 +279,24 @@ def joint_centres(vertices: np.ndarray) -> dict[str, np.ndarray]:
     """{bone label: (3,) head position} for the bones that bound the segments (JOINT_BONES)."""
     heads = joint_regressor() @ np.asarray(vertices, dtype=np.float64)
     return dict(zip(JOINT_BONES, heads))
+
+
+def iliospinale_plane(vertices: np.ndarray, joints: dict | None = None, side: str = "l",
+                      tilt_deg: float = HIP_PLANE_TILT_DEG) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit normal towards the thigh) of Zatsiorsky's trunk-thigh plane on one side.
+
+    n = cos(tilt) l - sin(tilt) u, with l the unit vector from the other hip joint centre
+    to this side's, u the body's up (mid-hip to neck joint, made orthogonal to l); the
+    plane passes through the crotch point, so it holds the antero-posterior axis l x u.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    j = joints or joint_centres(v)
+    lateral = _unit(j["upperleg01.L"] - j["upperleg01.R"])
+    up = j["neck01"] - 0.5 * (j["upperleg01.L"] + j["upperleg01.R"])
+    up = _unit(up - np.dot(up, lateral) * lateral)
+    sign = 1.0 if side == "l" else -1.0
+    tilt = np.deg2rad(tilt_deg)
+    return v[LANDMARKS["crotch"]], sign * np.cos(tilt) * lateral - np.sin(tilt) * up
 
 
 def midsagittal_plane(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
