@@ -141,7 +141,8 @@ def test_heavier_body_is_heavier_and_fractions_are_plausible(bodies):
         f = {s: e["mass_fraction"] for s, e in r["segments"].items()}
         assert 0.35 < f["trunk"] < 0.60
         assert 0.09 < f["thigh_l"] < 0.17
-        assert 0.04 < f["head"] < 0.10
+        assert 0.04 < f["head"] < 0.12  # the thin body weighs 35 kg: a 3.7 kg head and neck is 10.6 % of it
+        assert 2.5 < r["segments"]["head"]["mass_kg"] < 6.5
         assert 1000 < r["mass_kg"] / r["volume_l"] * 1000 < 1100  # kg/m^3 of Dempster's mix
 
 
@@ -188,3 +189,20 @@ def _contains(solid):
         return (solid ^ probe).volume() > 0.5
 
     return inside
+
+
+def test_head_ends_at_the_neck_base(bodies):
+    """The head-trunk cut holds the cervicale and the suprasternale: the whole neck goes with the head."""
+    from bodyatlas.body.landmarks import LANDMARKS
+    from bodyatlas.body.segments import neck_base_plane, segment_manifolds
+
+    for v in bodies:
+        point, normal = neck_base_plane(v)
+        back, front = v[LANDMARKS["cervicale"]], v[LANDMARKS["suprasternale"]]
+        assert abs(np.dot(back - point, normal)) < 1e-6 and abs(np.dot(front - point, normal)) < 1e-6
+        assert normal[2] > 0.8  # roughly up
+        solids = segment_manifolds(v)
+        head, trunk = _contains(solids["head"]), _contains(solids["trunk"])
+        inside = 0.5 * (back + front)  # the middle of the neck's base, inside the body
+        assert head(inside + 15.0 * normal) and not trunk(inside + 15.0 * normal)
+        assert trunk(inside - 15.0 * normal) and not head(inside - 15.0 * normal)

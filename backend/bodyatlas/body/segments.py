@@ -15,8 +15,10 @@ that ring (the oblique acromion-to-axilla plane of the shoulder, the neck's base
 perpendicular to a bone (knee, elbow, wrist, ankle). Ring indices are computed once on
 the template, so the planes follow every body's own shape and pose.
 
-The hip follows Zatsiorsky & Seluyanov's gamma-scan segmentation, whose thigh de Leva's
-mass fractions describe: the thigh is separated from the trunk by the plane through the
+The neck and the hip follow Zatsiorsky & Seluyanov's gamma-scan segmentation, whose
+segments de Leva's mass fractions describe. The head (with the neck) ends at the neck's
+base, the plane through the cervicale (C7) and the suprasternale that holds the body's
+left-right axis (de Leva's trunk runs from these points down). The thigh is separated from the trunk by the plane through the
 anterior superior iliac spine (iliospinale) inclined at 37 degrees to the sagittal plane,
 the line of a brief's leg opening. The plane holds the body's antero-posterior axis a
 (so it cuts the front and the buttock at the same height), and its normal is
@@ -51,7 +53,7 @@ from bodyatlas.body.landmarks import LANDMARKS
 from bodyatlas.body.template import Template, cache_dir, load_template
 
 # Bumped whenever a change to the cut planes changes segment results (keys cached inertia).
-SEGMENTATION_VERSION = 3
+SEGMENTATION_VERSION = 4
 
 # (segment, parent segment, bone whose head is the proximal joint, bone whose head is the distal end)
 SEGMENT_TREE = (
@@ -78,13 +80,14 @@ SEGMENT_END_BONE = {s: e for s, _, _, e in SEGMENT_TREE}
 # How each joint plane is oriented (it always passes through the joint centre):
 # "ring": parallel to the least-squares plane of the skin-weight boundary ring (the
 #   oblique anatomical planes of the shoulder (acromion to axilla) and of the neck);
+# "neck_base": through the cervicale and the suprasternale, holding the left-right axis;
 # "iliospinale": Zatsiorsky's hip plane (see the module docstring), through the crotch;
 # "child": perpendicular to the segment's own bone (an alternative at the hip: across the
 #   femur at the hip joint centre);
 # "parent": perpendicular to the parent bone (wrist, ankle: the hand and foot turn away
 #   from the forearm and shank, and the cut must not take the heel or the wrist bones);
 # "bisector": perpendicular to the mean of the two bone directions (elbow, knee).
-JOINT_PLANE = {"head": "ring", "upper_arm": "ring", "thigh": "iliospinale", "forearm": "bisector",
+JOINT_PLANE = {"head": "neck_base", "upper_arm": "ring", "thigh": "iliospinale", "forearm": "bisector",
                "shank": "bisector", "hand": "parent", "foot": "parent"}
 HIP_PLANE_TILT_DEG = 37.0  # Zatsiorsky's thigh plane: its angle to the sagittal plane
 
@@ -176,8 +179,10 @@ def joint_planes(vertices: np.ndarray, segmentation: Segmentation | None = None)
         along_child = _unit(joints[SEGMENT_END_BONE[child]] - centre)
         kind = JOINT_PLANE[child.rsplit("_", 1)[0] if child.endswith(("_l", "_r")) else child]
         if kind == "iliospinale":
-            centre, normal = iliospinale_plane(v, joints, "l" if child.endswith("_l") else "r")
-            planes[child] = (centre, normal)
+            planes[child] = iliospinale_plane(v, joints, "l" if child.endswith("_l") else "r")
+            continue
+        if kind == "neck_base":
+            planes[child] = neck_base_plane(v, joints)
             continue
         if kind == "parent":
             normal = along_parent
@@ -297,6 +302,21 @@ def iliospinale_plane(vertices: np.ndarray, joints: dict | None = None, side: st
     sign = 1.0 if side == "l" else -1.0
     tilt = np.deg2rad(tilt_deg)
     return v[LANDMARKS["crotch"]], sign * np.cos(tilt) * lateral - np.sin(tilt) * up
+
+
+def neck_base_plane(vertices: np.ndarray, joints: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit normal towards the head) of the plane through the cervicale and the suprasternale.
+
+    n = unit(l x (cervicale - suprasternale)), l the left-right axis between the hip joint
+    centres, signed to point up; the point is the two landmarks' midpoint.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    j = joints or joint_centres(v)
+    back, front = v[LANDMARKS["cervicale"]], v[LANDMARKS["suprasternale"]]
+    normal = _unit(np.cross(_unit(j["upperleg01.L"] - j["upperleg01.R"]), back - front))
+    if np.dot(normal, j["head"] - j["neck01"]) < 0:
+        normal = -normal
+    return 0.5 * (back + front), normal
 
 
 def midsagittal_plane(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
