@@ -64,6 +64,8 @@ DE_LEVA_MASS_PERCENT = {
     "male": {"head": 6.94, "trunk": 43.46, "upper_arm": 2.71, "forearm": 1.62, "hand": 0.61,
              "thigh": 14.16, "shank": 4.33, "foot": 1.37},
 }
+# de Leva (1996), Table 4: the subjects' mean stature (m) and mass (kg) (Zatsiorsky's young adults).
+DE_LEVA_SUBJECTS = {"female": (1.735, 61.99), "male": (1.741, 73.00)}
 DE_LEVA_SOURCE = ("de Leva P. (1996) Adjustments to Zatsiorsky-Seluyanov's segment inertia "
                   "parameters. J. Biomech. 29(9):1223-1230, Table 4")
 
