@@ -1,16 +1,21 @@
 """Validate the body inertia model on synthesised ANSUR II people and write reports/inertia.md.
 
-For N men and N women of the ANSUR II training split (a fixed random sample), bodies are
-synthesised from their tape measurements only (`bodyatlas.body.synthesis.synthesize`,
-which never sees `weightkg`), then cut into segments (`bodyatlas.body.inertia`):
+Bodies are synthesised from their tape measurements only (`bodyatlas.body.synthesis.synthesize`,
+which never sees `weightkg`), then cut into segments (`bodyatlas.body.inertia`). Three samples,
+each N men and N women of the ANSUR II training split, run side by side:
 
-* whole-body mass = sum over segments of volume x Dempster density, against the
-  measured weight: mean absolute percentage error (MAPE), bias, per gender;
-* segment mass fractions against de Leva (1996), per gender, in percentage points;
-* the partition check (segment volumes sum to the closed body volume), watertightness,
-  and the time per body, measured in the same run.
+* `population`: a random sample, synthesised from the ten canonical measurements plus the
+  thigh and calf girths (the product's synthesis when a table has them);
+* `population-ten`: the same people from the ten canonical measurements only;
+* `deleva-like`: people whose body-mass index is within 1.5 kg/m^2 of de Leva's (1996)
+  subjects' mean (men 73.0 kg, 1.741 m; women 61.99 kg, 1.735 m), with the limb girths.
 
-Usage: OMP_NUM_THREADS=1 python benchmarks/inertia_report.py [--n 200] [--out reports/inertia.md]
+For each: whole-body mass (sum of segment volume x Dempster density) against the measured
+weight (MAPE, bias), segment mass fractions against de Leva, the partition and watertightness
+checks and the time per body; a figure of the trunk and thigh fractions against BMI.
+
+Usage: OMP_NUM_THREADS=2 python benchmarks/inertia_report.py [--n 200] [--samples population,deleva-like]
+Per-body rows are kept in --cache (one JSON per sample) so the report can be re-rendered with --reuse.
 """
 
 from __future__ import annotations
@@ -26,17 +31,32 @@ from tqdm import tqdm
 
 REPO = Path(__file__).resolve().parents[1]
 ANSUR = REPO.parent / "shared" / "data" / "ansur2"
+FILES = {"male": "ANSUR_II_MALE_train.csv", "female": "ANSUR_II_FEMALE_train.csv"}
 KINDS = ("head", "trunk", "upper_arm", "forearm", "hand", "thigh", "shank", "foot")
+ACCEPTANCE_KINDS = ("head", "trunk", "thigh")
+SAMPLES = ("population", "population-ten", "deleva-like")
+BMI_WINDOW = 1.5
+LABEL = {"male": "men", "female": "women"}
 
 
-def sample_people(n: int, seed: int):
+def bmi(table) -> np.ndarray:
+    return table.extra["weight_kg"] / (table.values["stature"] / 1000.0) ** 2
+
+
+def draw(sample: str, n: int, seed: int):
+    """[(gender, PopulationTable)] of the sample: random, or BMI-matched to de Leva's subjects."""
+    from bodyatlas.body.inertia import DE_LEVA_SUBJECTS
     from bodyatlas.body.tables import read_population_table
 
     out = []
-    for gender, fname in (("male", "ANSUR_II_MALE_train.csv"), ("female", "ANSUR_II_FEMALE_train.csv")):
+    for gender, fname in FILES.items():
         table = read_population_table(ANSUR / fname)
         rng = np.random.default_rng(seed)
-        idx = np.sort(rng.choice(len(table), size=min(n, len(table)), replace=False))
+        pool = np.arange(len(table))
+        if sample == "deleva-like":
+            stature_m, mass = DE_LEVA_SUBJECTS[gender]
+            pool = pool[np.abs(bmi(table) - mass / stature_m ** 2) <= BMI_WINDOW]
+        idx = np.sort(rng.choice(pool, size=min(n, len(pool)), replace=False))
         mask = np.zeros(len(table), dtype=bool)
         mask[idx] = True
         out.append((gender, table.select(mask)))
@@ -53,227 +73,250 @@ def ansur_column(fname: str, column: str) -> dict[str, float]:
         return {row[cols["subjectid"]].strip(): float(row[cols[column]]) for row in reader}
 
 
-def thigh_girth(thigh_mesh, crotch_z: float) -> float:
-    """Tape girth of the thigh 20 mm below the crotch (ANSUR's is at the gluteal furrow)."""
-    from bodyatlas.body.measurements import girth_at_height
+def synthesis_targets(table, sample: str) -> dict[str, np.ndarray]:
+    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
 
-    return girth_at_height(thigh_mesh.vertices, thigh_mesh.faces, crotch_z - 20.0)
+    values = dict(table.values)
+    if sample == "population-ten":
+        values = {k: v for k, v in values.items() if k in CANONICAL_MEASUREMENTS}
+    return values
 
 
-def synthesise(table, gender):
+def run_sample(sample: str, n: int, seed: int) -> dict:
+    """Per-body rows and timings of one sample."""
+    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.segments import segment_meshes
     from bodyatlas.body.synthesis import synthesize
 
-    bar = tqdm(total=len(table), desc=f"synthesise {gender}", file=sys.stderr)
-    res = synthesize(dict(table.values), [gender] * len(table), progress=bar.update)
-    bar.close()
-    return res.vertices, np.asarray(res.success, dtype=bool), res.params
-
-
-def leg_faces():
-    """Template faces of the left leg (thigh, shank, foot labels)."""
-    from bodyatlas.body.segments import SEGMENTS, template_segmentation
-
-    seg = template_segmentation()
-    leg = np.isin(seg.vertex_segment, [SEGMENTS.index(s) for s in ("thigh_l", "shank_l", "foot_l")])
-    return seg.body_faces[leg[seg.body_faces].all(axis=1)]
-
-
-def leg_girths(v: np.ndarray, crotch_z: float, faces: np.ndarray) -> tuple[float, float]:
-    """(thigh girth 20 mm below the crotch, maximum calf girth) of the left leg, mm."""
-    from bodyatlas.body.measurements import girth_at_height
-    from bodyatlas.body.segments import joint_centres
-
-    j = joint_centres(v)
-    knee, ankle = j["lowerleg01.L"][2], j["foot.L"][2]
-    thigh = girth_at_height(v, faces, crotch_z - 20.0)
-    calf = max(girth_at_height(v, faces, z) for z in np.linspace(knee - 0.15 * (knee - ankle),
-                                                                    knee - 0.6 * (knee - ankle), 12))
-    return thigh, calf
-
-
-def match_leg_girths(params: list[dict], inseam: np.ndarray, thigh_target: np.ndarray, calf_target: np.ndarray):
-    """Experiment: add Anny's `measure-thigh-circ-incr` / `measure-calf-circ-incr` to each synthesised
-    body so its thigh and calf girths match the person's ANSUR values (two secant steps, batched).
-
-    Returns the adjusted vertices (n, V, 3) mm and the achieved (thigh, calf) girths.
-    """
-    import torch
-
-    from bodyatlas.body.template import M_TO_MM, anny_model
-
-    model = anny_model("default")
-    faces = leg_faces()
-    n = len(params)
-    names = ("measure-thigh-circ-incr", "measure-calf-circ-incr")
-    targets = np.column_stack([thigh_target, calf_target])
-
-    def evaluate(delta):
-        pheno = {k: torch.tensor([p["phenotype"][k] for p in params], dtype=torch.float64)
-                 for k in params[0]["phenotype"]}
-        local = {k: torch.tensor([p["local_changes"].get(k, 0.0) for p in params], dtype=torch.float64)
-                 for k in params[0]["local_changes"]}
-        for j, k in enumerate(names):
-            local[k] = torch.tensor(delta[:, j], dtype=torch.float64)
-        with torch.no_grad():
-            v = model(phenotype_kwargs=pheno, local_changes_kwargs=local)["rest_vertices"].double().numpy() * M_TO_MM
-        g = np.array([leg_girths(v[i], v[i][:, 2].min() + inseam[i], faces) for i in range(n)])
-        return v, g
-
-    d0, d1 = np.zeros((n, 2)), np.full((n, 2), 0.5)
-    _, g0 = evaluate(d0)
-    _, g1 = evaluate(d1)
-    for _ in range(2):
-        slope = np.where(np.abs(g1 - g0) > 1e-6, (g1 - g0) / np.where(d1 != d0, d1 - d0, 1.0), 1.0)
-        d2 = np.clip(d1 + (targets - g1) / slope, -1.0, 1.0)
-        v2, g2 = evaluate(d2)
-        d0, g0, d1, g1 = d1, g1, d2, g2
-    return v2, g2
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=200, help="people per gender")
-    ap.add_argument("--seed", type=int, default=11)
-    ap.add_argument("--out", default=str(REPO / "reports" / "inertia.md"))
-    ap.add_argument("--json", default="/tmp/inertia_validation.json", help="per-body results (not committed)")
-    ap.add_argument("--limb-girths", action="store_true",
-                    help="experiment: also match each person's ANSUR thigh and calf girths (Anny's "
-                         "measure-thigh/calf-circ-incr) before computing the masses")
-    args = ap.parse_args(argv)
-
-    from bodyatlas.body.inertia import DE_LEVA_MASS_PERCENT, DE_LEVA_SOURCE, DENSITY_SOURCE, body_inertia
-    from bodyatlas.body.segments import segment_meshes
-
-    rows = []
-    t_synth = {}
-    t_inertia = []
-    thigh_measured, calf_measured, limb_fit, failures = {}, {}, {}, []
-    for fname in ("ANSUR_II_MALE_train.csv", "ANSUR_II_FEMALE_train.csv"):
+    thigh_measured = {}
+    for fname in FILES.values():
         thigh_measured.update(ansur_column(fname, "thighcircumference"))
-        calf_measured.update(ansur_column(fname, "calfcircumference"))
-    for gender, table in sample_people(args.n, args.seed):
+    rows, failures, t_synth, t_inertia = [], [], {}, []
+    for gender, table in draw(sample, n, seed):
+        targets = synthesis_targets(table, sample)
+        bar = tqdm(total=len(table), desc=f"{sample}: synthesise {gender}", file=sys.stderr)
         t0 = time.perf_counter()
-        verts, success, params = synthesise(table, gender)
-        if args.limb_girths:
-            thigh_t = np.array([thigh_measured[i] for i in table.ids])
-            calf_t = np.array([calf_measured[i] for i in table.ids])
-            verts, achieved = match_leg_girths(params, table.values["inseam"], thigh_t, calf_t)
-            limb_fit[gender] = np.abs(achieved - np.column_stack([thigh_t, calf_t])).mean(axis=0)
+        res = synthesize(targets, [gender] * len(table), progress=bar.update)
         t_synth[gender] = (time.perf_counter() - t0) / len(table)
-        for i in tqdm(range(len(table)), desc=f"inertia {gender}", file=sys.stderr):
+        bar.close()
+        body_bmi = bmi(table)
+        for i in tqdm(range(len(table)), desc=f"{sample}: inertia {gender}", file=sys.stderr):
+            v = res.vertices[i]
             t1 = time.perf_counter()
             try:
-                r = body_inertia(verts[i])
+                r = body_inertia(v)
             except ValueError as exc:  # counted and reported, the body kept for inspection
                 failures.append({"id": table.ids[i], "gender": gender, "reason": str(exc)})
                 fail_dir = Path("/tmp/inertia_failures")
                 fail_dir.mkdir(exist_ok=True)
-                np.save(fail_dir / f"{table.ids[i]}.npy", verts[i])
+                np.save(fail_dir / f"{table.ids[i]}.npy", v)
                 continue
             t_inertia.append(time.perf_counter() - t1)
             frac = {k: 0.0 for k in KINDS}
             for s, e in r["segments"].items():
                 k = s[:-2] if s.endswith(("_l", "_r")) else s
                 frac[k] += e["mass_fraction"] / (2 if s.endswith(("_l", "_r")) else 1)
-            watertight = thigh = None
-            if i < 40:  # watertightness and thigh girth on the first bodies of each gender
-                meshes = segment_meshes(verts[i])
-                watertight = all(m.is_watertight for m in meshes.values())
-                crotch_z = verts[i][:, 2].min() + table.values["inseam"][i]
-                thigh = thigh_girth(meshes["thigh_l"], crotch_z)
-            rows.append({"id": table.ids[i], "gender": gender, "success": bool(success[i]),
-                         "weight_kg": float(table.extra["weight_kg"][i]), "mass_kg": r["mass_kg"],
-                         "volume_l": r["volume_l"], "closed_body_volume_l": r["closed_body_volume_l"],
-                         "fractions_percent": {k: 100 * v for k, v in frac.items()}, "watertight": watertight,
-                         "thigh_girth_mm": thigh, "thigh_girth_measured_mm": thigh_measured.get(table.ids[i])})
-    Path(args.json).write_text(json.dumps(rows))
+            watertight = None
+            if i < 40:  # watertightness re-checked on the first bodies of each gender
+                watertight = all(m.is_watertight for m in segment_meshes(v).values())
+            rows.append({"id": table.ids[i], "gender": gender, "success": bool(res.success[i]),
+                         "weight_kg": float(table.extra["weight_kg"][i]), "bmi": float(body_bmi[i]),
+                         "mass_kg": r["mass_kg"], "volume_l": r["volume_l"],
+                         "closed_body_volume_l": r["closed_body_volume_l"],
+                         "fractions_percent": {k: 100 * x for k, x in frac.items()}, "watertight": watertight,
+                         "thigh_girth_mm": float(measure(v, names=["thigh_girth"])["thigh_girth"]),
+                         "thigh_girth_measured_mm": thigh_measured.get(table.ids[i])})
+    return {"sample": sample, "rows": rows, "failures": failures, "t_synth": t_synth, "t_inertia": t_inertia}
+
+
+def mass_stats(rows) -> dict:
+    pred = np.array([r["mass_kg"] for r in rows])
+    meas = np.array([r["weight_kg"] for r in rows])
+    err = 100 * (pred - meas) / meas
+    return {"n": len(rows), "mape": float(np.mean(np.abs(err))), "bias": float(np.mean(err)),
+            "median": float(np.median(np.abs(err))), "p90": float(np.percentile(np.abs(err), 90)),
+            "density": float(np.mean(meas / np.array([r["volume_l"] for r in rows])) * 1000)}
+
+
+def fraction_stats(rows, gender) -> dict:
+    from bodyatlas.body.inertia import DE_LEVA_MASS_PERCENT
+
+    rs = [r for r in rows if r["gender"] == gender]
+    out = {}
+    for k in KINDS:
+        x = np.array([r["fractions_percent"][k] for r in rs])
+        out[k] = (float(x.mean()), float(x.std()), float(x.mean() - DE_LEVA_MASS_PERCENT[gender][k]))
+    return out
+
+
+def plot(results: dict, path: Path) -> None:
+    """Trunk and thigh mass fractions against BMI, per gender, with de Leva's subjects' values."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from bodyatlas.body.inertia import DE_LEVA_MASS_PERCENT, DE_LEVA_SUBJECTS
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {"male": "tab:blue", "female": "tab:red"}
+    for ax, kind in zip(axes, ("trunk", "thigh")):
+        for gender, colour in colours.items():
+            rows = [r for name in ("population", "deleva-like") if name in results
+                    for r in results[name]["rows"] if r["gender"] == gender]
+            if not rows:
+                continue
+            x = np.array([r["bmi"] for r in rows])
+            y = np.array([r["fractions_percent"][kind] for r in rows])
+            ax.scatter(x, y, s=6, alpha=0.35, color=colour, label=f"{LABEL[gender]} (synthesised ANSUR II)")
+            slope, icpt = np.polyfit(x, y, 1)
+            xs = np.linspace(x.min(), x.max(), 2)
+            ax.plot(xs, slope * xs + icpt, color=colour, lw=1)
+            stature_m, mass = DE_LEVA_SUBJECTS[gender]
+            ref = DE_LEVA_MASS_PERCENT[gender][kind]
+            ax.errorbar([mass / stature_m ** 2], [ref], yerr=[[2.0], [2.0]], fmt="*", ms=14, color=colour,
+                        mec="k", capsize=4, label=f"de Leva {LABEL[gender]} (+-2 pp)")
+        ax.set_xlabel("body-mass index kg/m^2 (measured)")
+        ax.set_ylabel(f"{kind} mass, % of body" + (" (one side)" if kind == "thigh" else ""))
+        ax.set_title(f"{kind} mass fraction against BMI")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def render(results: dict, args) -> list[str]:
+    from bodyatlas.body.inertia import DE_LEVA_SOURCE, DE_LEVA_SUBJECTS, DENSITY_SOURCE
 
     lines = ["# Body inertia: validation on synthesised ANSUR II people", "",
              "Generated by `benchmarks/inertia_report.py` "
-             f"(`OMP_NUM_THREADS=1 python benchmarks/inertia_report.py --n {args.n} --seed {args.seed}"
-             + (" --limb-girths" if args.limb_girths else "") + "`), "
-             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
-             f"Population: {args.n} men and {args.n} women drawn at random (seed {args.seed}) from the ANSUR II "
-             "training split; each body synthesised from the ten canonical tape measurements only "
-             "(`bodyatlas.body.synthesis.synthesize`), which never sees `weightkg`. Masses use "
-             f"{DENSITY_SOURCE}.", ""]
-    if args.limb_girths:
-        lines += ["**Experiment (`--limb-girths`)**: after synthesis, each body's left and right thigh and calf "
-                  "were widened or narrowed with Anny's `measure-thigh-circ-incr` and `measure-calf-circ-incr` "
-                  "to match the person's ANSUR `thighcircumference` and `calfcircumference` (mean absolute "
-                  "residual: " + ", ".join(f"{g}: thigh {r[0]:.0f} mm, calf {r[1]:.0f} mm"
-                                          for g, r in limb_fit.items()) + "). This is not the product's "
-                  "synthesis; it shows how much of the mass error the missing limb targets explain.", ""]
-    lines += ["## Whole-body mass (volume x density) against measured weight", "",
-              "| group | n | MAPE % | bias % (mean signed) | median APE % | 90th pct APE % | implied density kg/m^3 |",
+             f"(`OMP_NUM_THREADS=2 python benchmarks/inertia_report.py --n {args.n} --seed {args.seed} "
+             f"--samples {','.join(results)}`), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
+             "Every body is synthesised from tape measurements only (`bodyatlas.body.synthesis.synthesize`), "
+             "which never sees `weightkg`; masses use " + DENSITY_SOURCE + ". Samples (ANSUR II training "
+             f"split, seed {args.seed}, up to {args.n} per gender):", "",
+             "- `population`: men and women drawn at random; targets: the ten canonical measurements plus "
+             "`thigh_girth` and `calf_girth` (ANSUR's `thighcircumference`, `calfcircumference`), as the "
+             "product synthesises any table that has them;",
+             "- `population-ten`: the same people, the ten canonical measurements only;",
+             f"- `deleva-like`: people whose measured BMI is within {BMI_WINDOW} kg/m^2 of the mean BMI of de "
+             "Leva's (Zatsiorsky's) subjects (" + ", ".join(
+                 f"{LABEL[g]} {m:.2f} kg / {s:.3f} m = {m / s ** 2:.1f}" for g, (s, m) in DE_LEVA_SUBJECTS.items())
+             + " kg/m^2), with the limb girths: the population the reference fractions describe.", ""]
+    lines += ["## Acceptance figures", "",
+              "Aims (issue 11): whole-body mass MAPE <= 6 %; head, trunk and thigh mass fractions within "
+              "2 pp of de Leva.", "",
+              "| sample | group | mass MAPE % (bias) | head pp | trunk pp | thigh pp | all met |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
-    summary = {}
-    for label, sel in (("men", lambda r: r["gender"] == "male"), ("women", lambda r: r["gender"] == "female"),
-                       ("all", lambda r: True),
-                       ("all, synthesis succeeded", lambda r: r["success"])):
-        rs = [r for r in rows if sel(r)]
-        if not rs:
-            continue
-        pred = np.array([r["mass_kg"] for r in rs])
-        meas = np.array([r["weight_kg"] for r in rs])
-        err = 100 * (pred - meas) / meas
-        dens = np.mean(meas / np.array([r["volume_l"] for r in rs])) * 1000
-        summary[label] = float(np.mean(np.abs(err)))
-        lines.append(f"| {label} | {len(rs)} | {np.mean(np.abs(err)):.2f} | {np.mean(err):+.2f} | "
-                     f"{np.median(np.abs(err)):.2f} | {np.percentile(np.abs(err), 90):.2f} | {dens:.0f} |")
-    lines += ["", "Where the mass error comes from: the synthesis fits ten tape measurements (stature, "
-              "chest, waist, hip, neck, neck base, sleeve, outseam, inseam, shoulder breadth), none of them "
-              "on the limbs. The thigh girth of the synthesised bodies (20 mm below the crotch, left thigh "
-              "segment) against ANSUR's `thighcircumference` of the same people:", "",
-              "| group | n | synthesised thigh girth mm | measured mm | difference % | "
-              "corr(thigh girth error, mass error) |", "| --- | --- | --- | --- | --- | --- |"]
-    for gender, label in (("male", "men"), ("female", "women")):
-        rs = [r for r in rows if r["gender"] == gender and r["thigh_girth_mm"] and r["thigh_girth_measured_mm"]]
-        if len(rs) < 3:
-            continue
-        a = np.array([r["thigh_girth_mm"] for r in rs])
-        b = np.array([r["thigh_girth_measured_mm"] for r in rs])
-        me = np.array([(r["mass_kg"] - r["weight_kg"]) / r["weight_kg"] for r in rs])
-        corr = np.corrcoef((a - b) / b, me)[0, 1]
-        lines.append(f"| {label} | {len(rs)} | {a.mean():.0f} | {b.mean():.0f} | {100 * np.mean((a - b) / b):+.1f} | "
-                     f"{corr:.2f} |")
+    for name, res in results.items():
+        for gender in FILES:
+            rs = [r for r in res["rows"] if r["gender"] == gender]
+            if not rs:
+                continue
+            m, f = mass_stats(rs), fraction_stats(res["rows"], gender)
+            met = m["mape"] <= 6.0 and all(abs(f[k][2]) <= 2.0 for k in ACCEPTANCE_KINDS)
+            lines.append(f"| {name} | {LABEL[gender]} | {m['mape']:.2f} ({m['bias']:+.2f}) | "
+                         + " | ".join(f"{f[k][2]:+.2f}" for k in ACCEPTANCE_KINDS) + f" | {'yes' if met else 'no'} |")
+    lines += ["", "![trunk and thigh mass fractions against BMI](inertia.png)", "",
+              "## Whole-body mass (volume x density) against measured weight", "",
+              "| sample | group | n | MAPE % | bias % (mean signed) | median APE % | 90th pct APE % | "
+              "implied density kg/m^3 |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, res in results.items():
+        for label, sel in (("men", lambda r: r["gender"] == "male"), ("women", lambda r: r["gender"] == "female"),
+                           ("all, synthesis succeeded", lambda r: r["success"])):
+            rs = [r for r in res["rows"] if sel(r)]
+            if rs:
+                m = mass_stats(rs)
+                lines.append(f"| {name} | {label} | {m['n']} | {m['mape']:.2f} | {m['bias']:+.2f} | "
+                             f"{m['median']:.2f} | {m['p90']:.2f} | {m['density']:.0f} |")
+    lines += ["", "Thigh girth of the synthesised bodies (`measure(..., names=['thigh_girth'])`) against the "
+              "same people's ANSUR `thighcircumference`, and how the thigh girth error goes with the mass error:",
+              "", "| sample | group | n | synthesised mm | measured mm | difference % | corr(girth error, mass error) |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, res in results.items():
+        for gender in FILES:
+            rs = [r for r in res["rows"] if r["gender"] == gender and r["thigh_girth_measured_mm"]]
+            if len(rs) < 3:
+                continue
+            a = np.array([r["thigh_girth_mm"] for r in rs])
+            b = np.array([r["thigh_girth_measured_mm"] for r in rs])
+            me = np.array([(r["mass_kg"] - r["weight_kg"]) / r["weight_kg"] for r in rs])
+            lines.append(f"| {name} | {LABEL[gender]} | {len(rs)} | {a.mean():.0f} | {b.mean():.0f} | "
+                         f"{100 * np.mean((a - b) / b):+.1f} | {np.corrcoef((a - b) / b, me)[0, 1]:.2f} |")
     lines += ["", "## Segment mass fractions against de Leva (1996)", "",
               f"Reference: {DE_LEVA_SOURCE}. Limb values are one side (mean of left and right). "
-              "Mean +- SD over the population, difference in percentage points (pp).", ""]
-    for gender, label in (("male", "men"), ("female", "women")):
-        rs = [r for r in rows if r["gender"] == gender]
-        lines += [f"### {label} (n = {len(rs)})", "", "| segment | BodyAtlas % | de Leva % | difference pp |",
-                  "| --- | --- | --- | --- |"]
+              "Mean +- SD over the sample, difference in percentage points (pp).", ""]
+    for gender in FILES:
+        names = [n for n in results if any(r["gender"] == gender for r in results[n]["rows"])]
+        stats = {n: fraction_stats(results[n]["rows"], gender) for n in names}
+        from bodyatlas.body.inertia import DE_LEVA_MASS_PERCENT
+
+        lines += [f"### {LABEL[gender]}", "", "| segment | de Leva % | " + " | ".join(
+            f"{n} % (pp)" for n in names) + " |", "| --- | --- | " + " | ".join("---" for _ in names) + " |"]
         for k in KINDS:
-            v = np.array([r["fractions_percent"][k] for r in rs])
-            ref = DE_LEVA_MASS_PERCENT[gender][k]
-            lines.append(f"| {k} | {v.mean():.2f} +- {v.std():.2f} | {ref:.2f} | {v.mean() - ref:+.2f} |")
+            lines.append(f"| {k} | {DE_LEVA_MASS_PERCENT[gender][k]:.2f} | " + " | ".join(
+                f"{stats[n][k][0]:.2f} +- {stats[n][k][1]:.2f} ({stats[n][k][2]:+.2f})" for n in names) + " |")
         lines.append("")
-    part = np.array([abs(r["volume_l"] - r["closed_body_volume_l"]) / r["closed_body_volume_l"] for r in rows])
-    checked = [r["watertight"] for r in rows if r["watertight"] is not None]
-    lines += ["## Checks and cost", "",
-              f"- Partition: max |sum of segment volumes - closed body volume| / body volume = {part.max():.1e} "
-              f"over {len(rows)} bodies.",
-              f"- Watertight: {sum(checked)} of {len(checked)} bodies re-checked had all 14 segments watertight.",
-              f"- Segmentation failures: {len(failures)} of {len(rows) + len(failures)} bodies"
-              + (": " + "; ".join(f"{f['gender']} {f['id']}: {f['reason']}" for f in failures) if failures else "")
-              + ".",
-              f"- Synthesis success (every target within tolerance): "
-              f"{sum(r['success'] for r in rows)} of {len(rows)}.",
-              f"- Time per body (one core, OMP_NUM_THREADS=1, shared 2-core machine): inertia "
-              f"{np.mean(t_inertia):.2f} s (median {np.median(t_inertia):.2f} s); synthesis "
-              + ", ".join(f"{g} {t:.2f} s" for g, t in t_synth.items()) + ".", ""]
-    lines += ["## Method", "",
-              "Segments: `bodyatlas.body.segments` labels every body-surface vertex with the segment that "
-              "carries most of its skin weight (104 Anny bones -> 14 segments), and cuts the closed body "
-              "surface (manifold3d) with one plane per joint through the joint centre (Anny's bone head, "
-              "predicted from the vertices by a fitted linear regressor): across the femur at the hip, "
-              "across the parent bone at the wrist and ankle, across the bisector of the two bones at the "
-              "elbow and knee, and parallel to the skin-weight boundary ring at the shoulder "
-              "(acromion-axilla) and the neck. Limbs are cut off the trunk first, then within the limb. "
-              "Mass properties are the exact polyhedral integrals (trimesh) of each closed segment.", ""]
+    lines += ["## Checks and cost", ""]
+    for name, res in results.items():
+        rows, failures = res["rows"], res["failures"]
+        part = np.array([abs(r["volume_l"] - r["closed_body_volume_l"]) / r["closed_body_volume_l"] for r in rows])
+        checked = [r["watertight"] for r in rows if r["watertight"] is not None]
+        lines += [f"- `{name}`: partition max |sum of segment volumes - closed body volume| / body volume = "
+                  f"{part.max():.1e} over {len(rows)} bodies; {sum(checked)} of {len(checked)} bodies re-checked "
+                  f"had all 14 segments watertight; segmentation failures {len(failures)} of "
+                  f"{len(rows) + len(failures)}"
+                  + (" (" + "; ".join(f"{f['gender']} {f['id']}: {f['reason']}" for f in failures) + ")" if failures
+                     else "")
+                  + f"; synthesis success (every target within tolerance) {sum(r['success'] for r in rows)} of "
+                  f"{len(rows)}; time per body: inertia {np.mean(res['t_inertia']):.2f} s (median "
+                  f"{np.median(res['t_inertia']):.2f} s), synthesis "
+                  + ", ".join(f"{g} {t:.2f} s" for g, t in res["t_synth"].items()) + "."]
+    lines += ["", "## Method", "",
+              "Segments (`bodyatlas.body.segments`): every body-surface vertex is labelled with the segment that "
+              "carries most of its skin weight (104 Anny bones -> 14 segments), and the closed body surface is "
+              "cut (manifold3d) by one plane per joint. The planes follow Zatsiorsky & Seluyanov's gamma-scan "
+              "segmentation where de Leva's fractions depend on it: the head (with the neck) ends at the plane "
+              "through the cervicale and the suprasternale; the thigh begins at the plane through the "
+              "iliospinale inclined at 37 degrees to the sagittal plane (laid through the crotch point, which "
+              "it meets at the midline; 7 mm from Bell's iliospinale on the template). The other joints are cut "
+              "through the joint centre (Anny's bone head, predicted from the vertices by a fitted linear "
+              "regressor): parallel to the skin-weight boundary ring at the shoulder (acromion-axilla), across "
+              "the parent bone at the wrist and ankle, across the bisector of the two bones at the elbow and "
+              "knee. Limbs are cut off the trunk first, then within the limb. Mass properties are the exact "
+              "polyhedral integrals (trimesh) of each closed segment.", ""]
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200, help="people per gender and sample")
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--samples", default=",".join(SAMPLES), help=f"comma-separated, of {', '.join(SAMPLES)}")
+    ap.add_argument("--out", default=str(REPO / "reports" / "inertia.md"))
+    ap.add_argument("--cache", default="/tmp/inertia_validation", help="per-body rows, one JSON per sample")
+    ap.add_argument("--reuse", action="store_true", help="re-render from the cached rows instead of recomputing")
+    args = ap.parse_args(argv)
+    samples = [s.strip() for s in args.samples.split(",") if s.strip()]
+    unknown = set(samples) - set(SAMPLES)
+    if unknown:
+        ap.error(f"unknown samples {sorted(unknown)}; choose from {', '.join(SAMPLES)}")
+    cache = Path(args.cache)
+    cache.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for sample in samples:
+        path = cache / f"{sample}-n{args.n}-seed{args.seed}.json"
+        if args.reuse and path.exists():
+            results[sample] = json.loads(path.read_text())
+            continue
+        results[sample] = run_sample(sample, args.n, args.seed)
+        path.write_text(json.dumps(results[sample]))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    plot(results, out.with_suffix(".png"))
+    lines = render(results, args)
     if out.exists():  # keep a hand-written discussion block across re-runs
         old = out.read_text()
         start, end = old.find("<!-- discussion -->"), old.find("<!-- /discussion -->")
