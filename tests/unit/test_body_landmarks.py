@@ -10,7 +10,8 @@ from bodyatlas.body.landmarks import LANDMARKS, find_landmarks, landmark_positio
 REQUIRED = ["top_of_head", "cervicale", "suprasternale", "omphalion", "crotch", "buttock_point",
             "laryngeal_prominence"] + [f"{s}_{n}" for s in ("left", "right") for n in (
                 "acromion", "radiale", "olecranon", "stylion", "ulnar_stylion", "bust_point", "trochanterion",
-                "patella", "lateral_malleolus", "medial_malleolus", "neck_point", "iliocristale", "dactylion")]
+                "patella", "lateral_malleolus", "medial_malleolus", "neck_point", "iliocristale", "dactylion",
+                "gluteal_furrow")]
 
 
 def test_at_least_24_named_landmarks_on_the_body(template):
@@ -34,8 +35,11 @@ def _semantics(p, left_sign):
     for s in ("left", "right"):
         assert z[f"{s}_acromion"] > z[f"{s}_radiale"] > z[f"{s}_stylion"] > z[f"{s}_dactylion"]
         assert z[f"{s}_trochanterion"] > z[f"{s}_patella"] > z[f"{s}_lateral_malleolus"]
+        # the gluteal furrow: on the back of the thigh, just below the crotch
+        assert z["crotch"] > z[f"{s}_gluteal_furrow"] > z["crotch"] - 60 > z[f"{s}_patella"]
+        assert p[f"{s}_gluteal_furrow"][1] > p["crotch"][1] + 40
         sign = left_sign if s == "left" else -left_sign
-        for n in ("acromion", "radiale", "stylion", "bust_point", "trochanterion", "patella"):
+        for n in ("acromion", "radiale", "stylion", "bust_point", "trochanterion", "patella", "gluteal_furrow"):
             assert sign * p[f"{s}_{n}"][0] > 0, f"{s}_{n} is on the wrong side"
         assert sign * (p[f"{s}_lateral_malleolus"][0] - p[f"{s}_medial_malleolus"][0]) > 0
         assert sign * (p[f"{s}_acromion"][0] - p[f"{s}_neck_point"][0]) > 0

@@ -108,3 +108,74 @@ def test_measure_is_fast(template):
     for _ in range(20):
         measure(template.vertices)
     assert (time.process_time() - t0) / 20 < 0.05  # milliseconds per body, not seconds
+
+
+# ---------------------------------------------------------------- optional leg girths
+
+def _right_leg_as_cylinders(template, radius):
+    """The template with its right leg (below the crotch, above the ankle) made into a tube whose
+    horizontal sections are circles of `radius(z)` around the leg's centre line."""
+    from bodyatlas.body.landmarks import ARM_BONE_PREFIXES, LANDMARKS, bone_weight
+
+    v = template.vertices.copy()
+    z = v[:, 2]
+    ankle = template.bone_heads[template.bone_labels.index("foot.R")][2]
+    leg = ((template.component_labels == 0) & (bone_weight(template, ARM_BONE_PREFIXES) < 0.5) & (v[:, 0] < 0)
+           & (z < v[LANDMARKS["crotch"], 2] - 1.0) & (z > ankle + 20.0))
+    # the centre line: through the hip, knee and ankle joints (a limb's sections are star-shaped around it)
+    joints = np.array([template.bone_heads[template.bone_labels.index(b)]
+                       for b in ("foot.R", "lowerleg01.R", "upperleg01.R")])
+    c = np.column_stack([np.interp(z[leg], joints[:, 2], joints[:, k]) for k in (0, 1)])
+    phi = np.arctan2(*(v[leg, :2] - c).T[::-1])
+    v[leg, :2] = c + radius(z[leg])[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+    return v
+
+
+def test_leg_girths_of_a_cylinder_leg(template):
+    """Thigh girth = 2 pi r at the gluteal furrow; calf girth = the largest 2 pi r(z) over the calf levels:
+    on a leg made of a cylinder (thigh) and a cone (calf) widening upwards, then downwards."""
+    from bodyatlas.body.landmarks import LANDMARKS
+    from bodyatlas.body.measurements import definitions
+
+    z_calf = template.vertices[definitions()["calf_levels"], 2]
+    z_furrow = template.vertices[LANDMARKS["right_gluteal_furrow"], 2]
+    mid = z_calf.mean()
+    for slope, widest in ((0.1, z_calf.max()), (-0.1, z_calf.min())):
+        def radius(z, slope=slope):
+            return np.where(z > -250.0, 95.0, 60.0 + slope * (z - mid))
+
+        m = measure(_right_leg_as_cylinders(template, radius), names=["thigh_girth", "calf_girth"])
+        # the section points lie on the facets' chords, inside the circle: the hull is at most 2 pi r
+        # (a convex set in a disc), and short of it by the chords' sag, (edge angle)^2 / 8 < 1 %
+        for name, r in (("thigh_girth", 95.0), ("calf_girth", float(radius(np.array([widest]))[0]))):
+            assert 0.99 * 2 * math.pi * r <= m[name] <= 2 * math.pi * r * (1 + 1e-9), name
+    assert z_furrow < template.vertices[LANDMARKS["crotch"], 2] - 10.0
+
+
+def test_leg_girths_measure_one_leg_only(template):
+    from bodyatlas.body.landmarks import ARM_BONE_PREFIXES, LANDMARKS, bone_weight
+
+    v = template.vertices
+    m = measure(v, names=["thigh_girth", "calf_girth"])
+    # a 30 % wider left leg, and the right hand pushed into the right thigh's plane, change nothing
+    other = v.copy()
+    left = (template.component_labels == 0) & (v[:, 0] > 0) & (v[:, 2] < v[LANDMARKS["crotch"], 2])
+    centre = v[left, :2].mean(0)
+    other[left, :2] = centre + 1.3 * (v[left, :2] - centre)
+    hand = (bone_weight(template, ("wrist", "finger", "metacarpal"), "R") > 0.5)
+    other[hand] += [60.0, 0.0, v[LANDMARKS["right_gluteal_furrow"], 2] - v[hand, 2].mean()]
+    assert measure(other, names=["thigh_girth", "calf_girth"]) == pytest.approx(m, abs=1e-9)
+    # on the template: the thigh is wider than the calf, both within adult ranges
+    assert 400 < m["thigh_girth"] < 700 and 250 < m["calf_girth"] < 500
+    assert m["calf_girth"] < m["thigh_girth"]
+
+
+def test_optional_girths_only_when_asked(template):
+    from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
+
+    assert set(measure(template.vertices)) == set(CANONICAL_MEASUREMENTS)  # the contract's ten, as before
+    m = measure(template.vertices, names=MEASUREMENTS)
+    assert set(OPTIONAL_MEASUREMENTS) <= set(m)
+    moved = measure(template.vertices * 1.1 + [5.0, -30.0, 800.0], names=OPTIONAL_MEASUREMENTS)
+    for k in OPTIONAL_MEASUREMENTS:
+        assert moved[k] == pytest.approx(1.1 * m[k], rel=1e-6), k

@@ -33,6 +33,7 @@ ARM_BONE_PREFIXES = ("shoulder01", "upperarm", "lowerarm", "wrist", "finger", "m
 HEAD_BONE_PREFIXES = ("head", "eye", "jaw", "tongue")
 
 MIDLINE_TOLERANCE_MM = 0.5  # the template is mirror-symmetric to 1e-2 mm: midline vertices have x == 0
+GLUTEAL_FURROW_BELOW_CROTCH_MM = 20.0  # see the gluteal furrow's rule in `find_landmarks`
 
 
 def bone_weight(template, prefixes, side: str | None = None) -> np.ndarray:
@@ -162,6 +163,13 @@ def find_landmarks(template) -> dict[str, int]:
         level = 0.5 * (hipj[2] + z[crotch_i])
         c = ids[trunk & (sx > 0) & (np.abs(z - level) < 10)]
         lm[f"{side}_trochanterion"] = _argbest(c, sx[c], f"{side}_trochanterion")
+        # Gluteal furrow (lowest point of the buttock crease, where ANSUR II's thigh circumference is
+        # taken): Anny's skin has no crease there; the back of the thigh's sagittal profile bends onto the
+        # buttock's underside (its slope dy/dz jumps from ~0.3 to ~1) 10-25 mm below the crotch on the
+        # template, so the furrow is the most posterior point of this leg within 8 mm of crotch - 20 mm.
+        level = z[crotch_i] - GLUTEAL_FURROW_BELOW_CROTCH_MM
+        c = ids[trunk & (sx > 0) & (np.abs(z - level) < 8)]
+        lm[f"{side}_gluteal_furrow"] = _argbest(c, y[c], f"{side}_gluteal_furrow")
         # Patella (mid-patella): most anterior knee point within 15 mm of the knee joint's height.
         c = ids[trunk & (sx > 0) & (np.abs(z - knee[2]) < 15) & (np.abs(x - knee[0]) < 60)]
         lm[f"{side}_patella"] = _argbest(c, -y[c], f"{side}_patella")

@@ -26,8 +26,22 @@ Planes (o = origin, n = normal):
   also cut the trapezius; the projection drops the path's ups and downs over the
   trapezius' edge, which a tape bridges).
 
+* thigh_girth (optional): horizontal, through the right gluteal furrow landmark (ANSUR II
+  thigh circumference is taken at the gluteal furrow, just below the buttock; Anny has no
+  crease there, so the landmark is the back of the thigh 20 mm below the crotch, see
+  `landmarks.find_landmarks`). On the template: 510 mm; a plane perpendicular to the
+  thigh's axis (7 deg off vertical) gives 508 mm, and the girth grows by ~0.5 mm per mm
+  of height there, so the level's choice matters more than the plane's tilt;
+* calf_girth (optional): the largest of the horizontal sections of the right lower leg
+  through the calf levels, the most posterior vertex of each 10 mm band of height from 15 %
+  to 60 % of the way from the knee joint down to the ankle joint (ANSUR II calf
+  circumference, "maximum horizontal circumference"; 16 levels on the template, 4-17 mm
+  apart); the range keeps the knee out.
+
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
-girths also drop the head's vertices (the chin). Lengths:
+girths also drop the head's vertices (the chin); leg girths keep only the right leg's
+vertices (trunk vertices with x < 0 on the template: below the crotch the plane cuts
+only the legs, and the hands, arm vertices, are already dropped). Lengths:
 
 * stature: top of the body's bounding box minus its bottom (vertex to sole), Z up;
 * inseam: crotch height, the crotch landmark's height above the sole;
@@ -57,12 +71,16 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull
 
-from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASUREMENTS
 
-GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth")
+LEG_GIRTHS = ("thigh_girth", "calf_girth")
+GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth") + LEG_GIRTHS
 PATH_SAMPLING_MM = 20.0
 SLEEVE_POSTURE_ALLOWANCE_MM = 45.0
 SLEEVE_SIDE = "right"
+LEG_SIDE = "right"  # ANSUR II measures the right leg
+CALF_RANGE = (0.15, 0.6)  # calf levels: fractions of the way from the knee joint down to the ankle joint
+CALF_LEVEL_SPACING_MM = 10.0
 
 
 # ---------------------------------------------------------------- analytic primitives
@@ -145,8 +163,10 @@ def definitions():
     body = t.component_labels == 0
     trunk = body & (bone_weight(t, ARM_BONE_PREFIXES) < 0.5)
     neck = trunk & (bone_weight(t, HEAD_BONE_PREFIXES) < 0.5)
+    leg = trunk & (np.sign(t.vertices[:, 0]) == (1.0 if LEG_SIDE == "left" else -1.0))  # +X is the body's left
     trunk_edges = edges[trunk[edges].all(axis=1)]
     neck_edges = edges[neck[edges].all(axis=1)]
+    leg_edges = edges[leg[edges].all(axis=1)]
 
     s = SLEEVE_SIDE
     paths = {
@@ -165,17 +185,35 @@ def definitions():
     # Candidate edges of each girth: those within 120 mm of its plane on the template. The plane is
     # attached to a landmark, so on any body in template topology its section stays among them;
     # it keeps `measure` at a few milliseconds.
-    planes = girth_planes(t.vertices, dict(LANDMARKS))
+    calf_levels = calf_back_profile(t, leg)
+    planes = girth_planes(t.vertices, dict(LANDMARKS), calf_levels)
+    levels = {"neck_girth": neck_levels, "calf_girth": calf_levels}
     section_edges = {}
-    for g in ("chest_girth", "waist_girth", "hip_girth", "neck_girth"):
-        e = neck_edges if g == "neck_girth" else trunk_edges
+    for g in ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + LEG_GIRTHS:
+        e = neck_edges if g == "neck_girth" else leg_edges if g in LEG_GIRTHS else trunk_edges
         o, nrm = planes[g]
-        origins = t.vertices[neck_levels] if g == "neck_girth" else o[None]
+        origins = t.vertices[levels[g]] if g in levels else o[None]
         dist = (t.vertices[None] - origins[:, None]) @ nrm
         section_edges[g] = e[(np.abs(dist[:, e]) < 120.0).any(axis=(0, 2))]
-    return {"trunk_edges": trunk_edges, "neck_edges": neck_edges, "paths": paths, "neck_levels": neck_levels,
-            "section_edges": section_edges,
+    return {"trunk_edges": trunk_edges, "neck_edges": neck_edges, "leg_edges": leg_edges, "paths": paths,
+            "neck_levels": neck_levels, "calf_levels": calf_levels, "section_edges": section_edges,
             "body_vertices": np.flatnonzero(body), "landmarks": dict(LANDMARKS)}
+
+
+def calf_back_profile(template, leg: np.ndarray) -> np.ndarray:
+    """Calf levels: the leg's most posterior vertex in each 10 mm band of height from 15 % to 60 % of
+    the way from the knee joint down to the ankle joint, top to bottom (template vertex ids)."""
+    s = "L" if LEG_SIDE == "left" else "R"
+    v = template.vertices
+    knee = template.bone_heads[template.bone_labels.index(f"lowerleg01.{s}")]
+    ankle = template.bone_heads[template.bone_labels.index(f"foot.{s}")]
+    top, bottom = (knee[2] - f * (knee[2] - ankle[2]) for f in CALF_RANGE)
+    out = []
+    for z0 in np.arange(top, bottom, -CALF_LEVEL_SPACING_MM):
+        c = np.flatnonzero(leg & (v[:, 2] <= z0) & (v[:, 2] > z0 - CALF_LEVEL_SPACING_MM))
+        if len(c):
+            out.append(int(c[np.argmax(v[c, 1])]))
+    return np.asarray(out, dtype=np.int64)
 
 
 def surface_path(vertices, edges, allowed, stops) -> np.ndarray:
@@ -203,9 +241,10 @@ def surface_path(vertices, edges, allowed, stops) -> np.ndarray:
     return np.asarray(chain, dtype=np.int64)
 
 
-def girth_planes(vertices: np.ndarray, landmarks=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{girth: (origin, normal)} of the tape planes on one body (see the module docstring)."""
     lm = definitions()["landmarks"] if landmarks is None else landmarks
+    calf = definitions()["calf_levels"] if calf_levels is None else calf_levels
     v = vertices
     up = np.array([0.0, 0.0, 1.0])
     bust = 0.5 * (v[lm["left_bust_point"]] + v[lm["right_bust_point"]])
@@ -221,6 +260,8 @@ def girth_planes(vertices: np.ndarray, landmarks=None) -> dict[str, tuple[np.nda
         "hip_girth": (v[lm["buttock_point"]], up),
         "neck_base_girth": (0.5 * (cerv + supra), neck_normal),
         "neck_girth": (v[lm["laryngeal_prominence"]], neck_normal),  # one of the levels tried
+        "thigh_girth": (v[lm[f"{LEG_SIDE}_gluteal_furrow"]], up),
+        "calf_girth": (v[calf[len(calf) // 2]], up),  # one of the levels tried
     }
 
 
@@ -228,7 +269,9 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
     """Canonical measurements (mm) of one body in template topology, rest pose, Z up.
 
     `faces` is accepted for symmetry with mesh APIs but the template's connectivity is
-    used (the body must be in template topology). `names` restricts the output.
+    used (the body must be in template topology). `names` restricts the output, or asks for
+    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh and calf girth), which are
+    only measured when named.
     """
     v = np.asarray(vertices, dtype=float)
     if v.ndim != 2 or v.shape[1] != 3:
@@ -241,9 +284,9 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
     if not np.isfinite(v).all():
         raise ValueError("the body's vertices contain NaN or infinite values")
     names = CANONICAL_MEASUREMENTS if names is None else tuple(names)
-    unknown = [n for n in names if n not in CANONICAL_MEASUREMENTS]
+    unknown = [n for n in names if n not in MEASUREMENTS]
     if unknown:
-        raise ValueError(f"unknown measurements {unknown}: known ones are {', '.join(CANONICAL_MEASUREMENTS)}")
+        raise ValueError(f"unknown measurements {unknown}: known ones are {', '.join(MEASUREMENTS)}")
     lm = d["landmarks"]
     zb = v[d["body_vertices"], 2]
     out: dict[str, float] = {}
@@ -263,6 +306,8 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
         elif n == "neck_girth":
             normal = planes[n][1]
             out[n] = min(girth_at_plane(v, d["section_edges"][n], v[i], normal) for i in d["neck_levels"])
+        elif n == "calf_girth":
+            out[n] = max(girth_at_plane(v, d["section_edges"][n], v[i], planes[n][1]) for i in d["calf_levels"])
         else:
             out[n] = girth_at_plane(v, d["section_edges"][n], *planes[n])
     return out

@@ -1,4 +1,4 @@
-"""Canonical measurement names (the design notes' contract) and the ANSUR II columns they map to."""
+"""Canonical measurement names (the design notes' contract), optional ones, and the ANSUR II columns they map to."""
 
 CANONICAL_MEASUREMENTS = (
     "stature",
@@ -13,6 +13,14 @@ CANONICAL_MEASUREMENTS = (
     "shoulder_breadth",
 )
 
+# Optional measurements: read from a table, fitted by the synthesis and measured by `measure` when a
+# table has them (ANSUR II does); never required, and not part of the ten-name contract above.
+OPTIONAL_MEASUREMENTS = (
+    "thigh_girth",  # right thigh, horizontal, at the gluteal furrow (just below the buttock)
+    "calf_girth",  # right calf, largest horizontal girth
+)
+MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
+
 ANSUR_COLUMNS = {
     "stature": "stature",
     "chest_girth": "chestcircumference",
@@ -24,6 +32,8 @@ ANSUR_COLUMNS = {
     "sleeve_outseam": "sleeveoutseam",
     "inseam": "crotchheight",
     "shoulder_breadth": "biacromialbreadth",
+    "thigh_girth": "thighcircumference",
+    "calf_girth": "calfcircumference",
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -39,4 +49,6 @@ PLAUSIBLE_RANGE_MM = {
     "sleeve_outseam": (400.0, 800.0),
     "inseam": (550.0, 1100.0),
     "shoulder_breadth": (280.0, 550.0),
+    "thigh_girth": (300.0, 1100.0),  # ANSUR II: 412-868 mm
+    "calf_girth": (200.0, 700.0),  # ANSUR II: 266-523 mm
 }
