@@ -87,8 +87,8 @@ def test_proxies_agree_with_the_tape_measure():
     rng = np.random.default_rng(3)
     phen = rng.uniform(0.1, 0.9, (4, 6))
     phen[:, 1] = rng.uniform(0.6, 0.95, 4)  # adults, as synthesis fits them
-    lc = rng.uniform(-0.6, 0.6, (4, len(S.LOCAL_CHANGES)))
-    full = S.full_vertices(phen, lc)
+    lc = rng.uniform(-0.6, 0.6, (4, len(S.ALL_LOCAL_CHANGES)))
+    full = S.full_vertices(phen, lc, S.ALL_LOCAL_CHANGES)
     sub = S._subset_model()
     vs = sub(torch.as_tensor(phen, dtype=sub.dtype), torch.as_tensor(lc, dtype=sub.dtype))
     pm = S.proxy_measure(torch, vs, CANONICAL_MEASUREMENTS)
@@ -231,3 +231,137 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
     for fmt in ("ply", "obj"):
         back = trimesh.load(io.BytesIO(export_mesh(v, template.faces, fmt)), file_type=fmt, process=False)
         assert np.allclose(back.vertices, v, atol=1e-4)
+
+
+# ---------------------------------------------------------------- optional limb girths (issue 11)
+
+LIMBS = ("thigh_girth", "calf_girth")
+
+
+def test_tables_read_the_optional_limb_girths(ansur_dir):
+    import csv
+
+    from bodyatlas.body.tables import read_population_table
+
+    path = ansur_dir / "ANSUR_II_FEMALE_train.csv"
+    t = read_population_table(path)
+    with open(path, newline="", encoding="utf-8") as f:
+        raw = list(csv.DictReader(f))[:5]
+    assert t.values["thigh_girth"][:5].tolist() == [float(r["thighcircumference"]) for r in raw]
+    assert t.values["calf_girth"][:5].tolist() == [float(r["calfcircumference"]) for r in raw]
+    assert not set(LIMBS) & set(read_population_table(path, measurements=CANONICAL_MEASUREMENTS).values)
+
+    head = "id,gender,unit,stature,chest_girth,waist_girth,hip_girth,thigh_girth,calf_girth\n"
+    table = read_population_table(head + "ok,male,cm,175,100,90,100,62,39\n"
+                                         "no-calf,male,cm,175,100,90,100,62,\n"
+                                         "tiny-thigh,male,cm,175,100,90,100,5,39\n"
+                                         "text,male,cm,175,100,90,100,62,abc\n")
+    assert table.ids == ["ok", "no-calf"]
+    assert table.values["thigh_girth"].tolist() == [620.0, 620.0]
+    assert table.values["calf_girth"][0] == 390.0 and np.isnan(table.values["calf_girth"][1])  # optional: kept
+    reasons = {s.row: s.reason for s in table.skipped}
+    assert "thigh_girth" in reasons[3] and "implausible" in reasons[3] and "not a number" in reasons[4]
+    without = read_population_table("id,unit,stature,chest_girth\na,mm,1750,1000\n")
+    assert set(without.values) == {"stature", "chest_girth"} and not without.skipped
+
+
+def test_limb_proxies_agree_with_the_tape_measure():
+    import torch
+
+    from bodyatlas.body import synthesis as S
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.names import MEASUREMENTS
+
+    rng = np.random.default_rng(4)
+    phen = rng.uniform(0.1, 0.9, (4, 6))
+    phen[:, 1] = rng.uniform(0.6, 0.95, 4)
+    lc = rng.uniform(-0.6, 0.6, (4, len(S.ALL_LOCAL_CHANGES)))
+    lc[:, -2:] = rng.uniform(-1.0, 1.0, (4, 2))  # the thigh and calf local changes, over their whole range
+    full = S.full_vertices(phen, lc, S.ALL_LOCAL_CHANGES)
+    sub = S._subset_model(True)
+    vs = sub(torch.as_tensor(phen, dtype=sub.dtype), torch.as_tensor(lc, dtype=sub.dtype))
+    pm = S.proxy_measure(torch, vs, MEASUREMENTS)
+    for i in range(4):
+        m = measure(full[i], names=MEASUREMENTS)
+        for k in MEASUREMENTS:
+            assert float(pm[k][i]) == pytest.approx(m[k], abs=0.05), k
+
+
+@pytest.fixture(scope="module")
+def limb_sample(ansur_dir):
+    from bodyatlas.body.tables import read_population_table
+
+    parts = []
+    for g in ("MALE", "FEMALE"):
+        t = read_population_table(ansur_dir / f"ANSUR_II_{g}_train.csv")
+        idx = np.random.default_rng(11).choice(len(t), 6, replace=False)
+        parts.append(({m: v[idx] for m, v in t.values.items()}, [t.genders[i] for i in idx]))
+    targets = {m: np.concatenate([p[0][m] for p in parts]) for m in parts[0][0]}
+    assert set(LIMBS) <= set(targets)
+    return targets, parts[0][1] + parts[1][1]
+
+
+@pytest.fixture(scope="module")
+def limb_synthesized(limb_sample):
+    from bodyatlas.body.synthesis import synthesize
+
+    targets, genders = limb_sample
+    return synthesize(targets, genders)
+
+
+def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.names import MEASUREMENTS
+
+    targets, _ = limb_sample
+    res = limb_synthesized
+    for m in LIMBS:
+        err = np.abs(res.achieved[m] - targets[m])
+        assert np.mean(err <= 15.0) >= 0.9, (m, np.sort(err)[-3:])
+    for m, tol in KEY_TOLERANCE.items():  # the ten are still met with two more targets
+        assert np.mean(np.abs(res.achieved[m] - targets[m]) <= tol) >= 0.85, m
+    assert np.mean(res.success) >= 0.6
+    for i in (0, len(res) - 1):  # achieved = the tape measure of the returned body
+        m = measure(res.vertices[i], names=MEASUREMENTS)
+        for k in MEASUREMENTS:
+            assert m[k] == pytest.approx(res.achieved[k][i], abs=1e-3), k
+    lcs = res.params[0]["local_changes"]
+    assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs
+
+
+def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
+    """Ten targets: the same 17 local changes as before; a NaN limb target: that body is fitted as without it."""
+    from bodyatlas.body.synthesis import LOCAL_CHANGES, synthesize
+
+    assert all(tuple(p["local_changes"]) == LOCAL_CHANGES for p in synthesized.params)
+    targets, genders = limb_sample
+    rows = [0, 7]
+    mixed = {m: v[rows].copy() for m, v in targets.items()}
+    mixed["thigh_girth"][0] = mixed["calf_girth"][0] = np.nan  # row 0 has no limb girths
+    res = synthesize(mixed, [genders[i] for i in rows])
+    alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]])
+    assert tuple(res.params[0]["local_changes"]) == LOCAL_CHANGES  # its limb changes stayed out
+    assert "measure-thigh-circ-incr" in res.params[1]["local_changes"]
+    assert np.abs(res.vertices[0] - alone.vertices[0]).max() < 0.5  # mm
+    assert bool(res.success[0]) == bool(alone.success[0])  # judged on the targets it has
+    assert abs(res.achieved["thigh_girth"][1] - targets["thigh_girth"][7]) <= 15.0
+
+
+def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
+    from bodyatlas.cli import main
+
+    targets, genders = limb_sample
+    names = list(targets)
+    lines = ["id,gender,unit," + ",".join(names)]
+    for i in (0, 6):
+        lines.append(f"p{i},{genders[i]},mm," + ",".join(f"{targets[m][i]:.1f}" for m in names))
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no calf girth
+    src = tmp_path / "people.csv"
+    src.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["synth", "--from", str(src), "--out", str(out)]) == 0
+    first, second = json.loads((out / "population.json").read_text())["bodies"]
+    assert set(first["target"]) == set(first["achieved"]) == set(names)
+    assert abs(first["achieved"]["thigh_girth"] - first["target"]["thigh_girth"]) <= 15.0
+    assert "calf_girth" not in second["target"] and "calf_girth" not in second["achieved"]
+    assert "thigh_girth" in second["target"]

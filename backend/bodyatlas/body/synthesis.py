@@ -17,6 +17,11 @@ chains. Proxy and tape agree to 0.01 mm; with `rounds` > 1 the bodies are measur
 real tape (`measure`) between rounds and the offsets c_m = measure - proxy are updated, a
 safeguard for meshes where they could differ. A body succeeds when every target is within
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
+
+Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth) are fitted when
+given, with their own local change each (`TARGET_LOCAL_CHANGES`); a body without one (NaN,
+or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
+the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
 
 from __future__ import annotations
@@ -27,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bodyatlas.body.measurements import SLEEVE_POSTURE_ALLOWANCE_MM, GIRTHS, definitions, girth_planes, measure
+from bodyatlas.body.measurements import LEG_GIRTHS, LEG_SIDE, SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure
 from bodyatlas.body.model import quiet_warp
-from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
 from bodyatlas.body.template import M_TO_MM, anny_model, load_template
 
 # Local changes the fit may use, in [-1, 1] (Anny's names).
@@ -41,13 +46,16 @@ LOCAL_CHANGES = (
     "measure-waisttohip-dist-incr", "buttocks-volume-incr", "stomach-pregnant-incr",
     "torso-scale-depth-incr", "neck-scale-depth-incr",
 )
+# Local changes only a body with the optional target may use (they stay 0 for the others).
+TARGET_LOCAL_CHANGES = {"thigh_girth": "measure-thigh-circ-incr", "calf_girth": "measure-calf-circ-incr"}
+ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(TARGET_LOCAL_CHANGES.values())
 FREE_PHENOTYPES = ("age", "muscle", "weight", "height", "proportions")
 # Bounds of the free phenotypes: adults (Anny's age 2/3 is a young adult, 1 is old).
 PHENOTYPE_BOUNDS = {"gender": (0.0, 1.0), "age": (0.6, 0.95), "muscle": (0.0, 1.0), "weight": (0.0, 1.0),
                     "height": (0.0, 1.0), "proportions": (0.0, 1.0)}
 GENDER_VALUE = {"male": 0.0, "female": 1.0}  # Anny's gender anchors are ("male", "female")
 
-# Success tolerances (mm): the issue's acceptance figures; the other measurements get 15 mm.
+# Success tolerances (mm): the issue's acceptance figures; the other measurements (thigh and calf too) get 15 mm.
 TOLERANCE_MM = {"stature": 10.0, "chest_girth": 10.0, "waist_girth": 10.0, "hip_girth": 10.0,
                 "neck_girth": 15.0, "sleeve_length": 15.0}
 DEFAULT_TOLERANCE_MM = 15.0
@@ -134,11 +142,17 @@ class _SubsetModel:
             w = w * g[..., j]
         return w @ self.projection if self.projection is not None else w
 
-    def __call__(self, phen, lc):
-        """(B, S, 3) mm rest vertices of the subset. phen (B, 6) in Anny's label order, lc (B, L)."""
+    def __call__(self, phen, lc, columns=None):
+        """(B, S, 3) mm rest vertices of the subset. phen (B, 6) in Anny's label order, lc (B, L) the
+        local changes `self.local_changes[columns]` (all of them when `columns` is None)."""
         w = self.phenotype_weights(phen)
-        off = w @ self.phen_shapes + lc.clamp(min=0) @ self.pos_shapes + (-lc).clamp(min=0) @ self.neg_shapes
+        pos, neg = (self.pos_shapes, self.neg_shapes) if columns is None else self._columns(tuple(columns))
+        off = w @ self.phen_shapes + lc.clamp(min=0) @ pos + (-lc).clamp(min=0) @ neg
         return self.template[None] + off.reshape(-1, self.n_vertices, 3)
+
+    @functools.lru_cache(maxsize=8)
+    def _columns(self, columns):
+        return self.pos_shapes[list(columns)].contiguous(), self.neg_shapes[list(columns)].contiguous()
 
 
 def full_vertices(phen: np.ndarray, lc: np.ndarray, local_changes=LOCAL_CHANGES) -> np.ndarray:
@@ -163,27 +177,22 @@ def full_body(phen: np.ndarray, lc: np.ndarray, local_changes=LOCAL_CHANGES) -> 
     return (v.numpy() * M_TO_MM).astype(np.float32), (h.numpy() * M_TO_MM).astype(np.float32)
 
 
-@functools.lru_cache(maxsize=1)
-def _proxy_definition():
-    """Template vertex subset and the proxies' index arrays (into the subset)."""
+@functools.lru_cache(maxsize=2)
+def _proxy_definition(legs: bool = False):
+    """Template vertex subset and the proxies' index arrays (into the subset); `legs` adds the
+    thigh and calf sections (a larger subset, used only when a batch targets them)."""
     t = load_template()
     d = definitions()
     lm = d["landmarks"]
     v = t.vertices
-    planes = girth_planes(v)
     zb = v[d["body_vertices"], 2]
     top = d["body_vertices"][zb > zb.max() - 40]
     bottom = d["body_vertices"][zb < zb.min() + 25]
-    girth_edges = {}
-    for g in GIRTHS[:4]:
-        edges = d["neck_edges"] if g.startswith("neck") else d["trunk_edges"]
-        o, n = planes[g]
-        origins = v[d["neck_levels"]] if g == "neck_girth" else o[None]
-        dist = (v[None] - origins[:, None]) @ (n / np.linalg.norm(n))  # (levels, V)
-        band = 120.0  # as in measurements.definitions; the body's plane moves with its landmark (and the neck levels with the neck): keep the edges near it
-        keep = (np.abs(dist[:, edges]) < band).any(axis=(0, 2))
-        girth_edges[g] = edges[keep]
-    ids = set(top) | set(bottom) | set(lm.values()) | set(d["neck_levels"])
+    # the edges near each plane on the template (measurements.definitions): the body's plane moves
+    # with its landmark (the neck and calf levels with their vertices) and stays among them
+    girths = ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + (LEG_GIRTHS if legs else ())
+    girth_edges = {g: d["section_edges"][g] for g in girths}
+    ids = set(top) | set(bottom) | set(lm.values()) | set(d["neck_levels"]) | (set(d["calf_levels"]) if legs else set())
     for e in girth_edges.values():
         ids |= set(e.ravel())
     for p in d["paths"].values():
@@ -197,6 +206,7 @@ def _proxy_definition():
         "girth_edges": {g: pos[e] for g, e in girth_edges.items()},
         "paths": {k: pos[p] for k, p in d["paths"].items()},
         "neck_levels": pos[d["neck_levels"]],
+        "calf_levels": pos[d["calf_levels"]] if legs else None,
     }
 
 
@@ -226,8 +236,11 @@ def _hull_perimeter(torch, pts2, valid):
 
 
 def proxy_measure(torch, vs, names):
-    """Differentiable measurements (B,) of subset vertices vs (B, S, 3), mirroring `measure`."""
-    p = _proxy_definition()
+    """Differentiable measurements (B,) of subset vertices vs (B, S, 3), mirroring `measure`.
+
+    `vs` is on the subset of `_proxy_definition(legs)`, legs = any leg girth among `names`.
+    """
+    p = _proxy_definition(any(m in LEG_GIRTHS for m in names))
     lm = p["landmarks"]
     out = {}
     z = vs[..., 2]
@@ -262,9 +275,20 @@ def proxy_measure(torch, vs, names):
                 levels = [(vs[:, lm["omphalion"]], up.expand(len(vs), 3))]
             elif name == "hip_girth":
                 levels = [(vs[:, lm["buttock_point"]], up.expand(len(vs), 3))]
+            elif name == "thigh_girth":
+                levels = [(vs[:, lm[f"{LEG_SIDE}_gluteal_furrow"]], up.expand(len(vs), 3))]
+            elif name == "calf_girth":
+                # the largest section of the calf levels: found without a graph, then cut again
+                # differentiably at each body's own level (the max's gradient is that section's)
+                with torch.no_grad():
+                    g = torch.stack([_section_girth(torch, vs, e, vs[:, i], up.expand(len(vs), 3))
+                                     for i in p["calf_levels"]], 1)
+                level = torch.as_tensor(p["calf_levels"])[g.argmax(1)]
+                levels = [(vs[torch.arange(len(vs)), level], up.expand(len(vs), 3))]
             else:  # neck_girth: the smallest of the sections at the neck levels
                 levels = [(vs[:, i], neck_n) for i in p["neck_levels"]]
-            out[name] = torch.stack([_section_girth(torch, vs, e, o, n) for o, n in levels], 1).amin(1)
+            g = torch.stack([_section_girth(torch, vs, e, o, n) for o, n in levels], 1)
+            out[name] = g.amin(1)
     return out
 
 
@@ -311,11 +335,15 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     Returns the bodies (template topology, mm), their parameters, the tape-measure values
     achieved and per-body success (every target within `TOLERANCE_MM`). `progress` is
     called with the number of bodies finished.
+
+    Targets are canonical names plus, optionally, `thigh_girth` and `calf_girth`; an optional
+    target may be NaN for a body that has no such value (that body is fitted without it and
+    its achieved value is still measured).
     """
-    names = [m for m in CANONICAL_MEASUREMENTS if m in targets]
-    unknown = set(targets) - set(CANONICAL_MEASUREMENTS)
+    names = [m for m in MEASUREMENTS if m in targets]
+    unknown = set(targets) - set(MEASUREMENTS)
     if unknown:
-        raise ValueError(f"unknown target measurements {sorted(unknown)}: use the canonical names")
+        raise ValueError(f"unknown target measurements {sorted(unknown)}: use {', '.join(MEASUREMENTS)}")
     if not names:
         raise ValueError("synthesis needs at least one target measurement")
     tg = {m: np.asarray(targets[m], dtype=float).ravel() for m in names}
@@ -323,8 +351,12 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     if any(len(a) != n for a in tg.values()) or len(genders) != n:
         raise ValueError("every target column and the genders must have one value per body")
     for m, a in tg.items():
-        if not np.isfinite(a).all():
+        if np.isinf(a).any() or (m not in OPTIONAL_MEASUREMENTS and np.isnan(a).any()):
             raise ValueError(f"target {m} has missing or non-finite values: validate rows with body.tables first")
+    names = [m for m in names if not np.isnan(tg[m]).all()]  # an optional column with no value at all
+    if not names:
+        raise ValueError("synthesis needs at least one target measurement")
+    tg = {m: tg[m] for m in names}
     parts = []
     for s in range(0, n, batch_size):
         sl = slice(s, min(n, s + batch_size))
@@ -351,13 +383,28 @@ def synthesize_one(target: dict[str, float], gender: str | None = None, **kwargs
 
 
 def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, return_vertices):
-    """Levenberg-Marquardt on all bodies at once: each body's (M x P) Jacobian by M backward passes."""
+    """Levenberg-Marquardt on all bodies at once: each body's (M x P) Jacobian by M backward passes.
+
+    The optional targets' local changes are parameters only when a batch has such targets; a
+    body with a NaN optional target gets a zero residual and Jacobian column for it (its local
+    change then stays 0: the damped normal equations give it a zero step).
+    """
     import torch
 
-    sub = _subset_model()
+    legs = any(m in LEG_GIRTHS for m in names)
+    sub = _subset_model(legs)
+    local_changes = LOCAL_CHANGES + tuple(TARGET_LOCAL_CHANGES[m] for m in names if m in TARGET_LOCAL_CHANGES)
+    columns = [sub.local_changes.index(c) for c in local_changes]
     labels = list(sub.model.phenotype_labels)
-    n, n_free, n_lc = len(genders), len(FREE_PHENOTYPES), len(sub.local_changes)
-    target = torch.tensor(np.column_stack([tg[m] for m in names]), dtype=sub.dtype)
+    n, n_free, n_lc = len(genders), len(FREE_PHENOTYPES), len(local_changes)
+    tgm = np.column_stack([tg[m] for m in names])
+    has = torch.tensor(np.isfinite(tgm), dtype=sub.dtype)  # (n, M) 1 where the body has the target
+    target = torch.tensor(np.nan_to_num(tgm), dtype=sub.dtype)
+    free = torch.ones(n, n_free + 1 + n_lc, dtype=sub.dtype)  # (n, P) 0 for a gated local change
+    for m, c in TARGET_LOCAL_CHANGES.items():
+        if m in names:
+            free[:, n_free + 1 + local_changes.index(c)] = has[:, names.index(m)]
+    gated = bool((free == 0).any())
     sqrt_w = torch.tensor([1.0 if m in TOLERANCE_MM else 0.3 for m in names], dtype=sub.dtype).sqrt()
     gfix = torch.tensor([GENDER_VALUE.get(g, math.nan) if g is not None else math.nan for g in genders],
                         dtype=sub.dtype)
@@ -374,7 +421,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         """Residuals (B, M + L), their Jacobian (B, M + L, P) and the cost per body."""
         th = th.detach().requires_grad_(True)
         phen, lc = params(th)
-        pm = proxy_measure(torch, sub(phen, lc), names)
+        pm = proxy_measure(torch, sub(phen, lc, columns), names)
         pred = torch.stack([pm[m] for m in names], 1)
         rows = [torch.autograd.grad(pred[:, j].sum(), th, retain_graph=True)[0] for j in range(len(names))]
         jm = torch.stack(rows, 1) * sqrt_w[:, None]
@@ -383,6 +430,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         lcd = lc.detach()
         jr = torch.zeros(n, n_lc, th.shape[1], dtype=sub.dtype)
         jr[:, torch.arange(n_lc), n_free + 1 + torch.arange(n_lc)] = math.sqrt(reg) * (1 - lcd ** 2)
+        if gated:  # a body without an optional target: no residual for it, its local change frozen
+            jm, rm = jm * has[..., None] * free[:, None], rm * has
         r = torch.cat([rm, math.sqrt(reg) * lcd], 1)
         return r, torch.cat([jm, jr], 1), (r ** 2).sum(1), pred.detach()
 
@@ -407,24 +456,27 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         with torch.no_grad():
             phen_t, lc_t = params(theta)
         phen, lc = phen_t.double().numpy(), lc_t.double().numpy()
-        verts, heads = full_body(phen, lc)
-        achieved = np.array([[measure(vb, names=names)[m] for m in names] for vb in verts])
+        verts, heads = full_body(phen, lc, local_changes)
+        achieved = np.array([[mb[m] for m in names] for mb in (measure(vb, names=names) for vb in verts)])
         if rnd < rounds - 1:
             # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy)
             offset = torch.as_tensor(achieved, dtype=sub.dtype) - pred
             r, J, cost, pred = evaluate(theta)
             mu = torch.full((n,), damping, dtype=sub.dtype)
-    err = np.abs(achieved - np.column_stack([tg[m] for m in names]))
-    success = (err <= tol).all(axis=1)
+    err = np.abs(achieved - tgm)
+    success = ((err <= tol) | np.isnan(tgm)).all(axis=1)  # a body is judged on the targets it has
+    frozen = (free[:, n_free + 1:] == 0).numpy()
     params_out = [{"phenotype": {k: round(float(phen[i, j]), 5) for j, k in enumerate(labels)},
-                   "local_changes": {k: round(float(lc[i, j]), 5) for j, k in enumerate(sub.local_changes)}}
+                   "local_changes": {k: round(float(lc[i, j]), 5) for j, k in enumerate(local_changes)
+                                     if not frozen[i, j]}}
                   for i in range(n)]
     return SynthesisResult(vertices=verts if return_vertices else None, params=params_out, target=tg,
                            achieved={m: achieved[:, j] for j, m in enumerate(names)}, success=success,
                            genders=genders, bone_heads=heads if return_vertices else None)
 
 
-@functools.lru_cache(maxsize=1)
-def _subset_model() -> _SubsetModel:
+@functools.lru_cache(maxsize=2)
+def _subset_model(legs: bool = False) -> _SubsetModel:
+    """Anny on the measurement subset (with the leg sections when `legs`), all of `ALL_LOCAL_CHANGES`."""
     quiet_warp()
-    return _SubsetModel(_proxy_definition()["ids"])
+    return _SubsetModel(_proxy_definition(legs)["ids"], ALL_LOCAL_CHANGES)

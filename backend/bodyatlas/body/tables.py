@@ -7,6 +7,11 @@ Two layouts are accepted (column names case-insensitive):
 * canonical: the canonical measurement names plus a `unit` column (mm, cm or in) or a
   `unit` argument, with optional `id` and `gender`.
 
+The optional measurements (`thigh_girth`, `calf_girth`; ANSUR II `thighcircumference`,
+`calfcircumference`) are read when their columns are present and validated like the others;
+a row with an empty optional cell is kept with NaN there (the synthesis then fits that
+body without it).
+
 Rows that are incomplete or implausible are not dropped silently: each becomes a
 `SkippedRow` with the reason, and the rest of the table still loads.
 """
@@ -21,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bodyatlas.body.names import ANSUR_COLUMNS, CANONICAL_MEASUREMENTS, PLAUSIBLE_RANGE_MM
+from bodyatlas.body.names import ANSUR_COLUMNS, CANONICAL_MEASUREMENTS, MEASUREMENTS, OPTIONAL_MEASUREMENTS, PLAUSIBLE_RANGE_MM
 from bodyatlas.units import LENGTH_UNITS, MM_PER_UNIT
 
 
@@ -87,8 +92,11 @@ def _parse_number(text: str) -> float:
 
 
 def read_population_table(source, unit: str | None = None, max_rows: int | None = None,
-                          measurements=CANONICAL_MEASUREMENTS) -> PopulationTable:
+                          measurements=MEASUREMENTS) -> PopulationTable:
     """Read a population CSV (path, bytes or text) into mm, validating every row.
+
+    `measurements` are the names read when their columns exist (default: the canonical and
+    the optional ones; pass `CANONICAL_MEASUREMENTS` for the ten only).
 
     Raises ValueError when the table as a whole is unusable (no header, no known columns,
     over `max_rows`); rows with a problem are reported in `.skipped`.
@@ -150,6 +158,9 @@ def read_population_table(source, unit: str | None = None, max_rows: int | None 
             for m, c in source_col.items():
                 i = cols[c]
                 if i >= len(row) or not row[i].strip():
+                    if m in OPTIONAL_MEASUREMENTS:  # optional: the body is synthesised without it
+                        parsed[m] = math.nan
+                        continue
                     raise ValueError(f"{m} is missing")
                 try:
                     v = _parse_number(row[i]) * MM_PER_UNIT[u]

@@ -15,7 +15,8 @@ from bodyatlas.commands.common import CommandError, emit
 def register(sub) -> None:
     p = sub.add_parser("synth", help="synthesize bodies matching a measurement table (or the demo population)")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--from", dest="source", metavar="CSV", help="ANSUR II-layout or canonical-name CSV")
+    src.add_argument("--from", dest="source", metavar="CSV",
+                     help="ANSUR II-layout or canonical-name CSV (thigh and calf girths are targets too when present)")
     src.add_argument("--demo", type=int, metavar="N", help="sample N demo adults (no data needed)")
     p.add_argument("--seed", type=int, default=0, help="seed of the demo population (default 0)")
     p.add_argument("--gender", choices=("male", "female"), help="only the rows of this gender")
@@ -95,10 +96,11 @@ def run(args) -> int:
                 if args.glb:
                     (out / f"bodies/{fid}.glb").write_bytes(
                         export_mesh(res.vertices[i], faces, "glb", bone_heads=res.bone_heads[i]))
+                given = [k for k, v in res.target.items() if np.isfinite(v[i])]  # an optional target may be NaN
                 bodies.append({
                     "id": str(ids[sl.start + i]), "gender": genders[sl.start + i], "mesh": mesh,
-                    "target": {k: round(float(v[i]), 1) for k, v in res.target.items()},
-                    "achieved": {k: round(float(v[i]), 1) for k, v in res.achieved.items()},
+                    "target": {k: round(float(res.target[k][i]), 1) for k in given},
+                    "achieved": {k: round(float(res.achieved[k][i]), 1) for k in given},
                     "success": bool(res.success[i]),
                     "params": res.params[i],
                 })
