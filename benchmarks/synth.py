@@ -1,8 +1,10 @@
 """Synthesis benchmark: fidelity on ANSUR II rows (men and women separately) and speed.
 
-    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/synth.py [--per-gender 500] [--threads 2]
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/synth.py [--per-gender 500] [--threads 2] [--limb-girths]
 
-Fits `--per-gender` random rows of each ANSUR II training file (1,000 bodies by default),
+Fits `--per-gender` random rows of each ANSUR II training file (1,000 bodies by default) to
+the ten canonical measurements, or with `--limb-girths` also to the optional thigh and calf
+girths (ANSUR II `thighcircumference`, `calfcircumference`),
 timed after a warm-up (imports, Anny's model, the proxies), and prints per gender and
 measurement the error distribution |achieved - target| (median, 90th percentile, max),
 the share within the issue's tolerances, and the time beside the 5-minute budget. Side by
@@ -32,6 +34,8 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "2")))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="also write the figures here")
+    ap.add_argument("--limb-girths", action="store_true",
+                    help="also target the thigh and calf girths (optional measurements) read from the table")
     args = ap.parse_args()
 
     import torch
@@ -39,25 +43,26 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     from bodyatlas.body.synthesis import TOLERANCE_MM, _subset_model, proxy_measure, synthesize
     from bodyatlas.body.tables import read_population_table
-    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+    from bodyatlas.body.names import CANONICAL_MEASUREMENTS, OPTIONAL_MEASUREMENTS
 
+    names = CANONICAL_MEASUREMENTS + (OPTIONAL_MEASUREMENTS if args.limb_girths else ())
+    load_start = os.getloadavg()
     t0 = time.time()
-    warm = {m: np.array([v]) for m, v in zip(CANONICAL_MEASUREMENTS,
-                                             [1750, 1000, 900, 1000, 390, 430, 890, 590, 840, 410])}
+    warm = {m: np.array([v]) for m, v in zip(names, [1750, 1000, 900, 1000, 390, 430, 890, 590, 840, 410, 620, 390])}
     synthesize(warm, ["male"], steps=1, rounds=1)
     warmup = time.time() - t0
     print(f"warm-up (imports, Anny model, proxies): {warmup:.1f} s", flush=True)
 
-    # side by side: one evaluation (forward + 10 backward) on the subset vs on Anny's full forward
-    sub = _subset_model()
+    # side by side: one evaluation (forward + one backward per target) on the subset vs on Anny's full forward
+    sub = _subset_model(args.limb_girths)
     B = 50
     phen = torch.rand(B, 6, dtype=sub.dtype) * 0.8 + 0.1
     lc = torch.zeros(B, len(sub.local_changes), dtype=sub.dtype)
 
     def subset_eval():
         p, l = phen.clone().requires_grad_(), lc.clone().requires_grad_()
-        pm = proxy_measure(torch, sub(p, l), CANONICAL_MEASUREMENTS)
-        for m in CANONICAL_MEASUREMENTS:
+        pm = proxy_measure(torch, sub(p, l), names)
+        for m in names:
             torch.autograd.grad(pm[m].sum(), [p, l], retain_graph=True)
 
     def full_eval():
@@ -66,13 +71,13 @@ def main() -> int:
         full_lc = torch.zeros(B, len(model.local_change_labels), dtype=torch.float64, requires_grad=True)
         out = model(phenotype_kwargs=p, local_changes_kwargs=full_lc)
         vs = out["rest_vertices"][:, torch.as_tensor(_ids())] * 1000.0
-        pm = proxy_measure(torch, vs.float(), CANONICAL_MEASUREMENTS)
-        for m in CANONICAL_MEASUREMENTS:
+        pm = proxy_measure(torch, vs.float(), names)
+        for m in names:
             torch.autograd.grad(pm[m].sum(), [p, full_lc], retain_graph=True)
 
     def _ids():
         from bodyatlas.body.synthesis import _proxy_definition
-        return _proxy_definition()["ids"]
+        return _proxy_definition(args.limb_girths)["ids"]
 
     times = {}
     for name, f in (("subset", subset_eval), ("anny_full", full_eval)):
@@ -83,13 +88,13 @@ def main() -> int:
     print(f"one LM evaluation, {B} bodies: subset {times['subset']:.2f} s, Anny full forward "
           f"{times['anny_full']:.2f} s, ratio {times['anny_full'] / times['subset']:.1f}x", flush=True)
 
-    figures = {"threads": args.threads, "warmup_s": warmup, "eval_subset_s": times["subset"],
+    figures = {"threads": args.threads, "targets": list(names), "warmup_s": warmup, "eval_subset_s": times["subset"],
                "eval_full_s": times["anny_full"], "genders": {}}
     total_n, total_wall, total_cpu = 0, 0.0, 0.0
     for g in ("MALE", "FEMALE"):
         table = read_population_table(ANSUR / f"ANSUR_II_{g}_train.csv")
         idx = np.random.default_rng(args.seed).choice(len(table), min(args.per_gender, len(table)), replace=False)
-        targets = {m: v[idx] for m, v in table.values.items()}
+        targets = {m: table.values[m][idx] for m in names}
         w0, c0 = time.time(), time.process_time()
         res = synthesize(targets, [table.genders[i] for i in idx], return_vertices=False)
         wall, cpu = time.time() - w0, time.process_time() - c0
@@ -98,9 +103,10 @@ def main() -> int:
         total_cpu += cpu
         rows = {}
         print(f"\n{g.lower()}: {len(idx)} ANSUR II rows, {wall:.1f} s wall ({cpu:.1f} s CPU), "
-              f"all ten measurements within tolerance for {res.success.mean():.1%}")
+              f"all {len(names)} targets within tolerance for {res.success.mean():.1%}; "
+              f"load average {os.getloadavg()[0]:.1f}")
         print(f"  {'measurement':18s} {'median':>7s} {'p90':>7s} {'max':>7s} {'bias':>7s} {'tol':>5s} {'within':>7s}")
-        for m in CANONICAL_MEASUREMENTS:
+        for m in names:
             e = res.achieved[m] - targets[m]
             a = np.abs(e)
             tol = TOLERANCE_MM.get(m, 15.0)
@@ -110,16 +116,18 @@ def main() -> int:
             flag = " *" if m in TOLERANCE_MM else ""
             print(f"  {m:18s} {rows[m]['median']:7.1f} {rows[m]['p90']:7.1f} {rows[m]['max']:7.1f} "
                   f"{rows[m]['bias']:7.1f} {tol:5.0f} {rows[m]['within']:7.1%}{flag}")
-        figures["genders"][g.lower()] = {"n": len(idx), "wall_s": wall, "cpu_s": cpu,
+        figures["genders"][g.lower()] = {"n": len(idx), "wall_s": wall, "cpu_s": cpu, "loadavg_end": os.getloadavg()[0],
                                          "success": float(res.success.mean()), "errors_mm": rows}
     per_1000 = total_wall / total_n * 1000
     print(f"\n(* = acceptance measurement: >= 90 % within tolerance required)")
     print(f"speed: {total_n} bodies in {total_wall:.1f} s wall ({total_cpu:.1f} s CPU, {args.threads} threads) "
           f"= {per_1000:.0f} s per 1,000 bodies; budget {BUDGET_S_PER_1000:.0f} s, "
-          f"ratio {per_1000 / BUDGET_S_PER_1000:.2f} of the budget; load average {os.getloadavg()[0]:.1f} "
+          f"ratio {per_1000 / BUDGET_S_PER_1000:.2f} of the budget; load average (1/5/15 min) at start "
+          f"{'/'.join(f'{x:.1f}' for x in load_start)}, at end {'/'.join(f'{x:.1f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
     figures.update({"bodies": total_n, "wall_s": total_wall, "cpu_s": total_cpu, "s_per_1000": per_1000,
-                    "budget_s_per_1000": BUDGET_S_PER_1000, "loadavg": os.getloadavg()[0]})
+                    "budget_s_per_1000": BUDGET_S_PER_1000, "loadavg": os.getloadavg()[0],
+                    "loadavg_start": list(load_start), "loadavg_end": list(os.getloadavg())})
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0
