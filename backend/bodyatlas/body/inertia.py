@@ -283,7 +283,7 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
             lines.append(f'{pad}  <freejoint name="root"/>')
         else:
             lines.append(f'{pad}  <joint name="{s}_joint" type="ball" pos="0 0 0"/>')
-        lines.append(f'{pad}  <inertial pos="{fmt(com)}" mass="{e["mass_kg"]:.6g}" fullinertia="{fmt(full)}"/>')
+        lines.append(f'{pad}  <inertial pos="{fmt(com)}" mass="{e["mass_kg"]:.9g}" fullinertia="{fmt(full)}"/>')
         end = np.asarray(joints[SEGMENT_END_BONE[s]]) * MM_TO_M - o
         length = max(float(np.linalg.norm(end)), 1e-3)
         radius = float(np.sqrt(e["volume_l"] * 1e-3 / (np.pi * length)))
