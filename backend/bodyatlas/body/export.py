@@ -31,11 +31,14 @@ def zup_mm_to_gltf(vertices: np.ndarray) -> np.ndarray:
         np.stack([v[..., 0], v[..., 2], -v[..., 1]], -1) / 1000.0
 
 
-def export_mesh(vertices: np.ndarray, faces: np.ndarray, fmt: str, bone_heads: np.ndarray | None = None) -> bytes:
+def export_mesh(vertices: np.ndarray, faces: np.ndarray, fmt: str, bone_heads: np.ndarray | None = None,
+                extras: dict | None = None) -> bytes:
     """Bytes of the mesh in `fmt` (ply | obj | glb), vertex order preserved.
 
     A GLB of a body in template topology carries the skeleton and skin weights;
     `bone_heads` (104, 3) mm are the body's joints (estimated from the vertices if None).
+    `extras` (JSON-able, GLB of a template-topology body only) become the scene's glTF
+    `extras`, which three.js's GLTFLoader exposes as `gltf.scene.userData`.
     """
     fmt = str(fmt).lower()
     if fmt not in MESH_FORMATS:
@@ -48,7 +51,9 @@ def export_mesh(vertices: np.ndarray, faces: np.ndarray, fmt: str, bone_heads: n
         from bodyatlas.body.template import N_FACES, N_VERTICES
 
         if len(v) == N_VERTICES and len(f) == N_FACES:
-            return skinned_glb(v, f, bone_heads)
+            return skinned_glb(v, f, bone_heads, extras=extras)
+        if extras:
+            raise ValueError("GLB extras are written for bodies in template topology only")
         mesh = trimesh.Trimesh(zup_mm_to_gltf(v), f, process=False)
         return trimesh.Scene(mesh).export(file_type="glb")
     mesh = trimesh.Trimesh(v, f, process=False)
@@ -97,8 +102,9 @@ def estimate_bone_heads(vertices: np.ndarray) -> np.ndarray:
     return heads
 
 
-def skinned_glb(vertices: np.ndarray, faces: np.ndarray, bone_heads: np.ndarray | None = None) -> bytes:
-    """GLB bytes of a template-topology body with Anny's skeleton and skin weights."""
+def skinned_glb(vertices: np.ndarray, faces: np.ndarray, bone_heads: np.ndarray | None = None,
+                extras: dict | None = None) -> bytes:
+    """GLB bytes of a template-topology body with Anny's skeleton and skin weights (`extras` on the scene)."""
     import pygltflib as g
 
     from bodyatlas.body.template import load_template
@@ -161,7 +167,7 @@ def skinned_glb(vertices: np.ndarray, faces: np.ndarray, bone_heads: np.ndarray 
     gltf = g.GLTF2(
         asset=g.Asset(generator="BodyAtlas", version="2.0"),
         scene=0,
-        scenes=[g.Scene(nodes=roots + [mesh_node])],
+        scenes=[g.Scene(nodes=roots + [mesh_node], extras=dict(extras or {}))],
         nodes=nodes,
         meshes=[g.Mesh(name="body", primitives=[g.Primitive(attributes=attrs, indices=a_idx, mode=g.TRIANGLES)])],
         skins=[g.Skin(name="anny", joints=list(range(n_bones)), inverseBindMatrices=a_ibm, skeleton=roots[0])],
