@@ -184,6 +184,51 @@ class SpectrumOut(BaseModel):
     extra: dict[str, Any] = Field(default_factory=dict)
 
 
+_LENGTHS = ("Lengths are in the response's `unit` (default mm) and every length key ends in it: "
+            "`com_mm`, `com_cm` or `com_in`; masses kg, volumes l, inertia tensors kg m^2.")
+
+
+class InertiaDensityOut(BaseModel):
+    source: str = Field(description="Dempster (1955) per segment, or one whole-body density")
+    kg_m3: dict[str, float] = Field(description="density per segment, kg/m^3")
+
+
+class SegmentFrameOut(BaseModel):
+    model_config = ConfigDict(extra="allow")  # origin_<unit>
+    bone: str = Field(description="the template bone whose head is the segment's proximal joint")
+    axes: list[list[float]] = Field(description="rows: the frame's X, Y, Z axes in body coordinates")
+
+
+class SegmentInertiaOut(BaseModel):
+    model_config = ConfigDict(extra="allow")  # com_<unit>, com_local_<unit>
+    parent: str | None = Field(description="parent segment in the kinematic tree (none for the trunk)")
+    volume_l: float
+    mass_kg: float
+    mass_fraction: float = Field(description="of the body's mass")
+    density_kg_m3: float
+    inertia_kg_m2: list[list[float]] = Field(description="about the segment's centre of mass, body axes")
+    principal_moments_kg_m2: list[float]
+    frame: SegmentFrameOut
+    inertia_local_kg_m2: list[list[float]] = Field(description="about the centre of mass, segment (bone) axes")
+    joint: dict[str, Any] | None = Field(default=None, description="the cut plane to the parent: centre_<unit>, normal")
+
+
+class InertiaOut(BaseModel):
+    model_config = ConfigDict(extra="allow", json_schema_extra={  # com_<unit>
+        "description": "A body's inertial model: the 14 segments' masses, centres of mass and inertia tensors. "
+                       + _LENGTHS})
+    body_id: str
+    unit: Unit
+    mass_kg: float = Field(description="sum of the segments' masses")
+    volume_l: float
+    closed_body_volume_l: float = Field(description="volume of the whole closed body surface (= the segments' sum)")
+    inertia_kg_m2: list[list[float]] = Field(description="whole body, about its centre of mass, body axes")
+    density: InertiaDensityOut
+    frame: str = Field(description="the body frame (Z up, X to the body's left, face towards -Y) and the "
+                                   "glTF frame: (x, y, z)_gltf = (x, z, -y) / 1000")
+    segments: dict[str, SegmentInertiaOut]
+
+
 class EnrichRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     deltas: dict[str, float] = Field(description="measurement name -> change, e.g. {\"waist_girth\": 50}",

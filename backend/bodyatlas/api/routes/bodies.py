@@ -1,17 +1,21 @@
-"""Bodies: metadata, measurements, fit report, mesh (GLB, PLY, OBJ), spectrum; enrichment."""
+"""Bodies: metadata, measurements, fit report, mesh (GLB, PLY, OBJ), spectrum, inertia (JSON, MJCF); enrichment."""
 
 from fastapi import APIRouter, Depends, Query, Response
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
-from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, MeasurementsOut, Page,
-                                   QueuedBody, SpectrumOut, Unit)
+from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, InertiaOut, MeasurementsOut,
+                                   Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
+from bodyatlas.api.services import inertia as inertia_service
 from bodyatlas.body.export import MEDIA_TYPES
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import BodyRepository, JobRepository
 
 router = APIRouter(prefix="/bodies", tags=["bodies"], responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}})
+
+Density = Query("dempster", max_length=40, description="`dempster` (Dempster's 1955 density per segment, "
+                "after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`")
 
 
 @router.get("", response_model=Page[BodyOut])
@@ -53,11 +57,19 @@ def body_report(body_id: str, s: Session = Depends(db_session)) -> dict:
 
 
 @router.get("/{body_id}/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}})
-def body_mesh(body_id: str, fmt: str, s: Session = Depends(db_session),
+def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="GLB only: add the inertial model"),
+              density: str = Density, s: Session = Depends(db_session),
               blobs: FolderBlobStore = Depends(blob_store)) -> Response:
-    """The body in template topology: glb (Y up, m), ply or obj (Z up, mm)."""
+    """The body in template topology: glb (Y up, m), ply or obj (Z up, mm).
+
+    With `inertia=true` (GLB only) the glTF scene's `extras` hold `bodyatlas_inertia`: the
+    body's mass, centre of mass and inertia tensor and those of its 14 segments, in the
+    GLB's own frame (Y up, metres, tensors in kg m^2 about each centre of mass); three.js
+    shows them as `gltf.scene.userData`. The first such request computes the inertia
+    (about a second); without `inertia` the GLB is as fast as before.
+    """
     body = service.get_body(s, body_id)
-    data = service.mesh_bytes(body, fmt, blobs)
+    data = service.mesh_bytes(body, fmt, blobs, inertia_density=density if inertia else None)
     return Response(data, media_type=MEDIA_TYPES[fmt], headers={
         "Content-Disposition": f'attachment; filename="{body_id}.{fmt}"', "Cache-Control": "private, max-age=3600"})
 
@@ -65,6 +77,30 @@ def body_mesh(body_id: str, fmt: str, s: Session = Depends(db_session),
 @router.get("/{body_id}/spectrum", response_model=SpectrumOut)
 def body_spectrum(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store)):
     return service.spectrum(service.get_body(s, body_id), blobs)
+
+
+@router.get("/{body_id}/inertia", response_model=InertiaOut)
+def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Session = Depends(db_session),
+                 blobs: FolderBlobStore = Depends(blob_store)):
+    """Segment masses, centres of mass and inertia tensors of the body's 14 segments, and of the whole body.
+
+    Lengths (`com_<unit>`, frame origins, joint centres) in `unit` (default mm), body frame
+    Z up; masses kg, volumes l, inertia tensors kg m^2 about each centre of mass. Computed
+    from the mesh on the first request (about a second), then served from the blob store.
+    409 while the body has no mesh; 422 for a bad density or a mesh that cannot be segmented.
+    """
+    return inertia_service.inertia(service.get_body(s, body_id), density, unit, blobs)
+
+
+@router.get("/{body_id}/inertia.xml", response_class=Response,
+            responses={200: {"content": {"application/xml": {}}, "description": "a MuJoCo MJCF file"}})
+def body_inertia_mjcf(body_id: str, density: str = Density, s: Session = Depends(db_session),
+                      blobs: FolderBlobStore = Depends(blob_store)) -> Response:
+    """The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
+    the joint centres) with their masses and full inertia tensors; metres, Z up."""
+    xml = inertia_service.mjcf(service.get_body(s, body_id), density, blobs)
+    return Response(xml, media_type="application/xml",
+                    headers={"Content-Disposition": f'attachment; filename="{body_id}.mjcf.xml"'})
 
 
 @router.post("/{body_id}/enrich", response_model=QueuedBody, status_code=202,

@@ -36,19 +36,25 @@ def report(body: Body) -> dict:
     return body.report
 
 
-def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore) -> bytes:
+def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: str | None = None) -> bytes:
+    """The mesh in `fmt`; with `inertia_density`, a GLB whose scene extras hold the body's inertial model."""
+    from bodyatlas.api.services.inertia import glb_extras
     from bodyatlas.body.export import MESH_FORMATS, export_mesh, load_body_vertices
     from bodyatlas.body.template import load_template
 
     if fmt not in MESH_FORMATS:
         raise NotFound(f"unknown mesh format {fmt!r}: use one of {', '.join(MESH_FORMATS)}")
+    if inertia_density is not None and fmt != "glb":
+        raise ValueError(f"inertia is written into GLB only (mesh.glb?inertia=true), not into {fmt}")
     if body.mesh_key is None:
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
     data = blobs.get(body.mesh_key)
     if fmt == "ply":
         return data  # stored as PLY already (template order, mm, Z up)
     template = load_template()
-    return export_mesh(load_body_vertices(data, template.n_vertices), template.faces, fmt)
+    vertices = load_body_vertices(data, template.n_vertices)
+    extras = glb_extras(body, vertices, inertia_density, blobs) if inertia_density is not None else None
+    return export_mesh(vertices, template.faces, fmt, extras=extras)
 
 
 def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
