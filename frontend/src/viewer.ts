@@ -26,6 +26,14 @@ export interface LoadResult {
 
 const SKIN = new THREE.MeshStandardMaterial({ color: 0xd9a98b, roughness: 0.62, metalness: 0.0 });
 
+/** A point drawn as a sphere on the first shown body, in its glTF frame (Y up, metres). */
+export interface Marker {
+  name: string;
+  position: [number, number, number];
+  radius: number;
+  color: number;
+}
+
 export class BodyViewer {
   readonly renderer: THREE.WebGLRenderer;
   readonly labels: CSS2DRenderer;
@@ -35,6 +43,8 @@ export class BodyViewer {
   showGirths = true;
   landmarks: Record<string, number> | null = null;
   private group = new THREE.Group();
+  private holders: THREE.Group[] = [];
+  private markers: THREE.Group | null = null;
   private loader = new GLTFLoader();
   private frame = 0;
   private observer: ResizeObserver;
@@ -109,6 +119,8 @@ export class BodyViewer {
   }
 
   private clear(): void {
+    this.holders = [];
+    this.markers = null;
     for (const o of [...this.group.children]) {
       o.traverse((c) => {
         if (c instanceof CSS2DObject) c.element.remove();
@@ -155,6 +167,7 @@ export class BodyViewer {
         holder.add(o);
       }
       this.group.add(holder);
+      this.holders.push(holder);
       results.push({ vertices: geometry.attributes.position.count, ms: 0, girths });
     });
     // centre the row of bodies on x = 0
@@ -215,6 +228,37 @@ export class BodyViewer {
       holder.add(o);
     }
     return out;
+  }
+
+  /**
+   * Draw `markers` on the first shown body (replacing earlier ones; [] removes them). They are drawn
+   * over the skin (no depth test): centres of mass lie inside the body. Returns how many are shown.
+   */
+  setMarkers(markers: Marker[]): number {
+    if (this.markers) {
+      this.markers.traverse((c) => {
+        const m = c as THREE.Mesh;
+        if (m.geometry) m.geometry.dispose();
+        if (m.material) (m.material as THREE.Material).dispose();
+      });
+      this.markers.removeFromParent();
+      this.markers = null;
+    }
+    const holder = this.holders[0];
+    if (!holder || !markers.length) return 0;
+    const group = new THREE.Group();
+    group.name = "markers";
+    for (const mk of markers) {
+      const sphere = new THREE.Mesh(new THREE.SphereGeometry(mk.radius, 20, 14),
+        new THREE.MeshBasicMaterial({ color: mk.color, depthTest: false, transparent: true, opacity: 0.9 }));
+      sphere.position.set(...mk.position);
+      sphere.name = mk.name;
+      sphere.renderOrder = 10;
+      group.add(sphere);
+    }
+    holder.add(group);
+    this.markers = group;
+    return markers.length;
   }
 
   /** Point the camera at all shown bodies, far enough to see them whole. */
