@@ -69,6 +69,32 @@ export interface Body {
   [k: string]: unknown;
 }
 
+/** One body segment's inertial data (GET /bodies/{id}/inertia, unit mm: lengths in mm, body frame Z up). */
+export interface SegmentInertia {
+  parent: string | null;
+  volume_l: number;
+  mass_kg: number;
+  mass_fraction: number;
+  density_kg_m3: number;
+  com_mm: [number, number, number];
+  inertia_kg_m2: number[][];
+  principal_moments_kg_m2: number[];
+  [k: string]: unknown;
+}
+
+/** A body's inertial model: 14 segments, whole-body mass, COM (mm, body frame: Z up, X left, face -Y). */
+export interface Inertia {
+  body_id: string;
+  unit: "mm";
+  mass_kg: number;
+  volume_l: number;
+  com_mm: [number, number, number];
+  inertia_kg_m2: number[][];
+  density: { source: string; kg_m3: Record<string, number> };
+  frame: string;
+  segments: Record<string, SegmentInertia>;
+}
+
 export interface QueuedBody {
   job: Job;
   body: Body;
@@ -320,6 +346,9 @@ export const api = {
   // bodies
   getBody: (id: string) => getJSON<Body>(`/bodies/${id}`),
   meshUrl: (id: string, fmt: "glb" | "ply" | "obj" = "glb") => `${API}/bodies/${id}/mesh.${fmt}`,
+  /** Segment masses, centres of mass and inertia tensors (computed on the first request: 1-2 s). */
+  inertia: (id: string) => getJSON<Inertia>(`/bodies/${id}/inertia`),
+  inertiaMjcfUrl: (id: string) => `${API}/bodies/${id}/inertia.xml`,
   demoBody: (seed: number) => postJSON<QueuedBody>("/bodies/demo", { seed }),
   enrich: (id: string, deltas: Record<string, number>, unit = "mm") =>
     postJSON<QueuedBody | Body | { body: Body; job?: Job }>(`/bodies/${id}/enrich`, { deltas, unit }),

@@ -1,7 +1,8 @@
-// Bodies: one body in 3D with its girth lines and values, GLB download; the representative
-// bodies of all clusters side by side.
+// Bodies: one body in 3D with its girth lines and values, GLB download, its segments' inertia
+// (table, MJCF download, centres of mass in 3D); the representative bodies of all clusters side by side.
 import { api, NotAvailableError, type Analysis, type Body } from "../api";
 import { datasetPicker } from "../components/dataset-picker";
+import { comMarkers, inertiaPanel } from "../components/inertia-panel";
 import { loadLandmarks } from "../landmarks";
 import { BodyViewer } from "../viewer";
 import { errorBox, h, notAvailable } from "../ui";
@@ -20,10 +21,13 @@ export const bodiesPage: Page = {
     const repsEl = h("div", { class: "viewer reps", id: "reps-viewer", "data-testid": "reps-viewer" });
     const repsStatus = h("p", { class: "status", id: "reps-status" });
     const girthToggle = h("input", { type: "checkbox", checked: true, id: "girths" });
+    const comToggle = h("input", { type: "checkbox", id: "com-markers", "data-testid": "com-toggle" });
+    const inertia = inertiaPanel();
     const panel = h("section", { class: "panel" }, h("h2", {}, "Bodies"));
     root.append(panel,
       h("div", { class: "stack" },
         h("div", { class: "viewer-box" }, viewerEl),
+        inertia.el,
         h("div", { class: "reps-box" }, h("h3", {}, "Representative bodies of the clusters"), repsStatus, repsEl)));
     const landmarks = await loadLandmarks();
     const viewer = new BodyViewer(viewerEl);
@@ -33,15 +37,33 @@ export const bodiesPage: Page = {
     let datasetId: string | null = null;
     let offset = 0;
     let current: Body | null = null;
+    let meshShown: string | null = null; // the body whose mesh the viewer shows
     const wanted = params.get("body"); // a linked body wins over the list's first
 
     girthToggle.addEventListener("change", () => { viewer.showGirths = girthToggle.checked; if (current) show(current.id); });
+    comToggle.addEventListener("change", showMarkers);
+
+    /** The centres of mass in 3D when asked for and both the mesh and its inertia are there. */
+    function showMarkers(): void {
+      const i = inertia.current();
+      const n = viewer.setMarkers(comToggle.checked && i && i.body_id === meshShown ? comMarkers(i) : []);
+      viewerEl.dataset.comMarkers = String(n);
+      window.bodyatlas.state.comMarkers = n;
+    }
 
     async function show(id: string): Promise<void> {
       try {
         const b = await api.getBody(id);
         current = b;
+        meshShown = null;
+        inertia.load(id).then((i) => {
+          if (!i) return;
+          window.bodyatlas.state.inertia = { bodyId: i.body_id, segments: Object.keys(i.segments).length, massKg: i.mass_kg };
+          showMarkers();
+        });
         const r = await viewer.load(api.meshUrl(id), { measurements: b.measurements });
+        meshShown = id;
+        showMarkers();
         Object.assign(window.bodyatlas, { bodyId: id, vertices: r.vertices, loadMs: r.ms });
         window.bodyatlas.state.girths = Object.fromEntries(r.girths.map((g) => [g.name, g.perimeter * 1000]));
         info.replaceChildren(bodyInfo(b));
@@ -95,7 +117,9 @@ export const bodiesPage: Page = {
     }
 
     const picker = datasetPicker(async (id) => { datasetId = id; offset = 0; current = null; await Promise.all([list(), representatives()]); });
-    panel.append(picker.el, h("label", { class: "field check" }, girthToggle, " girth lines"), listEl, info);
+    panel.append(picker.el, h("label", { class: "field check" }, girthToggle, " girth lines"),
+      h("label", { class: "field check", title: "segments' centres of mass (small), the body's (large)" }, comToggle, " centres of mass"),
+      listEl, info);
     await picker.loaded;
     if (wanted) await show(wanted);
     else if (!current) {
