@@ -206,3 +206,19 @@ def test_head_ends_at_the_neck_base(bodies):
         inside = 0.5 * (back + front)  # the middle of the neck's base, inside the body
         assert head(inside + 15.0 * normal) and not trunk(inside + 15.0 * normal)
         assert trunk(inside - 15.0 * normal) and not head(inside - 15.0 * normal)
+
+
+def test_crumpled_surfaces_are_refused_at_once(template):
+    """Noise or shuffled vertices make a surface whose plane cuts could run for minutes: refused in a moment."""
+    import time
+
+    from bodyatlas.body.segments import folded_edge_fraction
+
+    rng = np.random.default_rng(3)
+    assert folded_edge_fraction(template.vertices) < 1e-3
+    for v in (template.vertices + rng.normal(0.0, 40.0, template.vertices.shape),
+              template.vertices[rng.permutation(template.n_vertices)]):
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match="not a body surface"):
+            body_inertia(v)
+        assert time.perf_counter() - t0 < 5.0

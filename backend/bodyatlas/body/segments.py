@@ -52,7 +52,7 @@ import trimesh
 from bodyatlas.body.landmarks import LANDMARKS
 from bodyatlas.body.template import Template, cache_dir, load_template
 
-# Bumped whenever a change to the cut planes changes segment results (keys cached inertia).
+# Bumped whenever a change to the cut planes or to inertia.py changes the results (keys cached inertia).
 SEGMENTATION_VERSION = 4
 
 # (segment, parent segment, bone whose head is the proximal joint, bone whose head is the distal end)
@@ -126,6 +126,7 @@ class Segmentation:
     vertex_segment: np.ndarray  # (V,) index into SEGMENTS, -1 off the body surface
     joint_rings: dict  # child segment -> (k,) vertex indices on its boundary with the parent
     bone_labels: tuple
+    face_adjacency: np.ndarray  # (E, 2) pairs of body faces that share an edge
 
     def segment_vertices(self, segment: str) -> np.ndarray:
         return np.flatnonzero(self.vertex_segment == SEGMENTS.index(segment))
@@ -151,8 +152,9 @@ def _segmentation_of(template: Template) -> Segmentation:
         if len(ring) < 6:
             raise ValueError(f"the template has no joint ring between {child} and {parent}")
         rings[child] = ring
+    adjacency = trimesh.Trimesh(template.vertices, body_faces, process=False).face_adjacency
     return Segmentation(body_faces=body_faces, vertex_segment=label, joint_rings=rings,
-                        bone_labels=template.bone_labels)
+                        bone_labels=template.bone_labels, face_adjacency=np.asarray(adjacency))
 
 
 @functools.lru_cache(maxsize=1)
@@ -342,6 +344,23 @@ def _subtree(segment: str) -> tuple[str, ...]:
 SEGMENT_SUBTREE = {s: _subtree(s) for s in SEGMENTS}
 
 
+MAX_FOLDED_EDGE_FRACTION = 0.2
+
+
+def folded_edge_fraction(vertices: np.ndarray, segmentation: Segmentation | None = None) -> float:
+    """Share of the body surface's edges whose two faces' normals meet at over 120 degrees (n_a . n_b < -1/2).
+
+    The template and bodies fitted or synthesised from it: under 0.1 %; Gaussian noise of
+    2 mm per coordinate: 14 %; 40 mm or shuffled vertices: about 50 %.
+    """
+    seg = segmentation or template_segmentation()
+    tri = np.asarray(vertices, dtype=np.float64)[seg.body_faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    a, b = seg.face_adjacency[:, 0], seg.face_adjacency[:, 1]
+    return float(np.mean(np.einsum("ij,ij->i", n[a], n[b]) < -0.5))
+
+
 def _to_manifold(vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
     import manifold3d  # noqa: PLC0415  (only the segmentation needs it)
 
@@ -374,6 +393,11 @@ def segment_manifolds(vertices: np.ndarray, segmentation: Segmentation | None = 
         raise ValueError(f"expected ({len(seg.vertex_segment)}, 3) vertices in template topology, got {v.shape}")
     if not np.isfinite(v).all():
         raise ValueError("the vertices contain NaN or infinite coordinates")
+    folded = folded_edge_fraction(v, seg)
+    if folded > MAX_FOLDED_EDGE_FRACTION:
+        # a crumpled surface (noise, shuffled vertices) can keep the plane cuts busy for minutes
+        raise ValueError(f"this is not a body surface: {100 * folded:.0f} % of its edges fold back on themselves "
+                         f"(over {100 * MAX_FOLDED_EDGE_FRACTION:.0f} %; a body in template topology has under 0.1 %)")
     planes = joint_planes(v, seg)
     # Each vertex carries (index + 1) as a property; cut vertices carry interpolations,
     # never an exact integer of the right label, so they do not count below.
