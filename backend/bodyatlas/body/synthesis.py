@@ -278,10 +278,12 @@ def proxy_measure(torch, vs, names):
             elif name == "thigh_girth":
                 levels = [(vs[:, lm[f"{LEG_SIDE}_gluteal_furrow"]], up.expand(len(vs), 3))]
             elif name == "calf_girth":
-                # the largest section of the calf levels: found without a graph, then cut again
-                # differentiably at each body's own level (the max's gradient is that section's)
+                # the largest section of the calf levels: found without a graph (Cauchy's formula, not
+                # 16 x B hulls), then cut again differentiably at each body's own level (the max's
+                # gradient is that section's)
                 with torch.no_grad():
-                    g = torch.stack([_section_girth(torch, vs, e, vs[:, i], up.expand(len(vs), 3))
+                    g = torch.stack([_support_perimeter(torch, *_section_points(torch, vs, e, vs[:, i],
+                                                                                up.expand(len(vs), 3)))
                                      for i in p["calf_levels"]], 1)
                 level = torch.as_tensor(p["calf_levels"])[g.argmax(1)]
                 levels = [(vs[torch.arange(len(vs)), level], up.expand(len(vs), 3))]
@@ -294,9 +296,25 @@ def proxy_measure(torch, vs, names):
 
 def _section_girth(torch, vs, e, o, n):
     """Tape girth (B,) of the plane sections (origin o, normal n: (B, 3)) of the edges e."""
+    return _hull_perimeter(torch, *_section_points(torch, vs, e, o, n))
+
+
+def _support_perimeter(torch, pts2, valid, directions: int = 256):
+    """Hull perimeter (B,) by Cauchy's formula, P = int_0^2pi h(t) dt with the support function
+    h(t) = max_i p_i . (cos t, sin t), midpoint rule over `directions` angles: no qhull, batched
+    (relative error ~2e-5 on limb sections); used only to pick the calf's widest level."""
+    t = (torch.arange(directions, dtype=pts2.dtype) + 0.5) * (2 * math.pi / directions)
+    pts2 = torch.where(valid[..., None], pts2, pts2[:, :1])  # padding repeats the first (a crossing) point
+    return (pts2 @ torch.stack([torch.cos(t), torch.sin(t)])).amax(1).sum(1) * (2 * math.pi / directions)
+
+
+def _section_points(torch, vs, e, o, n):
+    """In-plane points (B, k, 2) where the edges e cross the planes (origin o, normal n: (B, 3)), and
+    which of the k padded slots are real crossings (B, k)."""
     lateral = torch.tensor([1.0, 0.0, 0.0], dtype=vs.dtype)
-    dv = ((vs - o[:, None]) * n[:, None]).sum(-1)  # (B, S) signed distances to the plane
-    da_all, db_all = dv[:, e[:, 0]], dv[:, e[:, 1]]
+    ends, local = torch.unique(e, return_inverse=True)  # the distances are needed at the edges' ends only
+    dv = ((vs[:, ends] - o[:, None]) * n[:, None]).sum(-1)  # (B, ends) signed distances to the plane
+    da_all, db_all = dv[:, local[:, 0]], dv[:, local[:, 1]]
     # as `measurements.section_points`: an end exactly on the plane (the landmark itself) counts
     crossing = ((da_all * db_all < 0) | ((da_all == 0) & (db_all != 0))).detach()
     # keep only the crossing edges (a few dozen of the candidates), padded per batch
@@ -314,7 +332,7 @@ def _section_girth(torch, vs, e, o, n):
     u2 = torch.cross(n, u1, dim=-1)
     q = pts - o[:, None]
     pts2 = torch.stack([(q * u1[:, None]).sum(-1), (q * u2[:, None]).sum(-1)], dim=-1)
-    return _hull_perimeter(torch, pts2, valid)
+    return pts2, valid
 
 
 def _phen_matrix(torch, raw_free, raw_gender, gender_fixed, labels):
