@@ -11,7 +11,7 @@ REQUIRED = ["top_of_head", "cervicale", "suprasternale", "omphalion", "crotch", 
             "laryngeal_prominence"] + [f"{s}_{n}" for s in ("left", "right") for n in (
                 "acromion", "radiale", "olecranon", "stylion", "ulnar_stylion", "bust_point", "trochanterion",
                 "patella", "lateral_malleolus", "medial_malleolus", "neck_point", "iliocristale", "dactylion",
-                "gluteal_furrow")]
+                "gluteal_furrow", "suprapatella")]
 
 
 def test_at_least_24_named_landmarks_on_the_body(template):
@@ -38,8 +38,13 @@ def _semantics(p, left_sign):
         # the gluteal furrow: on the back of the thigh, just below the crotch
         assert z["crotch"] > z[f"{s}_gluteal_furrow"] > z["crotch"] - 60 > z[f"{s}_patella"]
         assert p[f"{s}_gluteal_furrow"][1] > p["crotch"][1] + 40
+        # the suprapatella: on the front of the thigh, 30-100 mm above the mid-patella, below mid-thigh
+        assert z[f"{s}_patella"] + 30 < z[f"{s}_suprapatella"] < z[f"{s}_patella"] + 100
+        assert z[f"{s}_suprapatella"] < 0.5 * (z[f"{s}_patella"] + z["crotch"])
+        assert p[f"{s}_suprapatella"][1] < p[f"{s}_gluteal_furrow"][1] - 100
         sign = left_sign if s == "left" else -left_sign
-        for n in ("acromion", "radiale", "stylion", "bust_point", "trochanterion", "patella", "gluteal_furrow"):
+        for n in ("acromion", "radiale", "stylion", "bust_point", "trochanterion", "patella", "gluteal_furrow",
+                  "suprapatella"):
             assert sign * p[f"{s}_{n}"][0] > 0, f"{s}_{n} is on the wrong side"
         assert sign * (p[f"{s}_lateral_malleolus"][0] - p[f"{s}_medial_malleolus"][0]) > 0
         assert sign * (p[f"{s}_acromion"][0] - p[f"{s}_neck_point"][0]) > 0

@@ -34,6 +34,7 @@ HEAD_BONE_PREFIXES = ("head", "eye", "jaw", "tongue")
 
 MIDLINE_TOLERANCE_MM = 0.5  # the template is mirror-symmetric to 1e-2 mm: midline vertices have x == 0
 GLUTEAL_FURROW_BELOW_CROTCH_MM = 20.0  # see the gluteal furrow's rule in `find_landmarks`
+SUPRAPATELLA_UP_THE_THIGH = 0.15  # see the suprapatella's rule in `find_landmarks`
 
 
 def bone_weight(template, prefixes, side: str | None = None) -> np.ndarray:
@@ -170,6 +171,13 @@ def find_landmarks(template) -> dict[str, int]:
         level = z[crotch_i] - GLUTEAL_FURROW_BELOW_CROTCH_MM
         c = ids[trunk & (sx > 0) & (np.abs(z - level) < 8)]
         lm[f"{side}_gluteal_furrow"] = _argbest(c, y[c], f"{side}_gluteal_furrow")
+        # Suprapatella (just above the kneecap, where ANSUR II's lower thigh circumference is taken):
+        # the most anterior point of this leg within 6 mm of the height 15 % of the way from the knee
+        # joint centre up to the hip joint centre (58 mm above the knee joint on the template, above
+        # the patella's top; the lead's experiment on issue 11 matched ANSUR's girth at that level).
+        level = knee[2] + SUPRAPATELLA_UP_THE_THIGH * (hipj[2] - knee[2])
+        c = ids[trunk & (sx > 0) & (np.abs(z - level) < 6)]
+        lm[f"{side}_suprapatella"] = _argbest(c, -y[c], f"{side}_suprapatella")
         # Patella (mid-patella): most anterior knee point within 15 mm of the knee joint's height.
         c = ids[trunk & (sx > 0) & (np.abs(z - knee[2]) < 15) & (np.abs(x - knee[0]) < 60)]
         lm[f"{side}_patella"] = _argbest(c, -y[c], f"{side}_patella")
