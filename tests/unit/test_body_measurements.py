@@ -132,22 +132,27 @@ def _right_leg_as_cylinders(template, radius):
 
 
 def test_leg_girths_of_a_cylinder_leg(template):
-    """Thigh girth = 2 pi r at the gluteal furrow; calf girth = the largest 2 pi r(z) over the calf levels:
-    on a leg made of a cylinder (thigh) and a cone (calf) widening upwards, then downwards."""
+    """Thigh girth = 2 pi r at the gluteal furrow; calf girth = the largest 2 pi r(z) over the calf levels;
+    lower thigh girth = 2 pi r(z) at the suprapatella: on a leg made of a cylinder (upper thigh) and a
+    cone (lower thigh and calf) widening upwards, then downwards."""
     from bodyatlas.body.landmarks import LANDMARKS
     from bodyatlas.body.measurements import definitions
 
     z_calf = template.vertices[definitions()["calf_levels"], 2]
     z_furrow = template.vertices[LANDMARKS["right_gluteal_furrow"], 2]
+    z_supra = template.vertices[LANDMARKS["right_suprapatella"], 2]
+    assert z_supra < -250.0 < z_furrow  # the lower thigh is cut in the cone, the thigh in the cylinder
     mid = z_calf.mean()
     for slope, widest in ((0.1, z_calf.max()), (-0.1, z_calf.min())):
         def radius(z, slope=slope):
             return np.where(z > -250.0, 95.0, 60.0 + slope * (z - mid))
 
-        m = measure(_right_leg_as_cylinders(template, radius), names=["thigh_girth", "calf_girth"])
+        m = measure(_right_leg_as_cylinders(template, radius),
+                    names=["thigh_girth", "calf_girth", "lower_thigh_girth"])
         # the section points lie on the facets' chords, inside the circle: the hull is at most 2 pi r
         # (a convex set in a disc), and short of it by the chords' sag, (edge angle)^2 / 8 < 1 %
-        for name, r in (("thigh_girth", 95.0), ("calf_girth", float(radius(np.array([widest]))[0]))):
+        for name, r in (("thigh_girth", 95.0), ("calf_girth", float(radius(np.array([widest]))[0])),
+                        ("lower_thigh_girth", float(radius(np.array([z_supra]))[0]))):
             assert 0.99 * 2 * math.pi * r <= m[name] <= 2 * math.pi * r * (1 + 1e-9), name
     assert z_furrow < template.vertices[LANDMARKS["crotch"], 2] - 10.0
 
@@ -156,7 +161,8 @@ def test_leg_girths_measure_one_leg_only(template):
     from bodyatlas.body.landmarks import ARM_BONE_PREFIXES, LANDMARKS, bone_weight
 
     v = template.vertices
-    m = measure(v, names=["thigh_girth", "calf_girth"])
+    legs = ["thigh_girth", "calf_girth", "lower_thigh_girth"]
+    m = measure(v, names=legs)
     # a 30 % wider left leg, and the right hand pushed into the right thigh's plane, change nothing
     other = v.copy()
     left = (template.component_labels == 0) & (v[:, 0] > 0) & (v[:, 2] < v[LANDMARKS["crotch"], 2])
@@ -164,10 +170,11 @@ def test_leg_girths_measure_one_leg_only(template):
     other[left, :2] = centre + 1.3 * (v[left, :2] - centre)
     hand = (bone_weight(template, ("wrist", "finger", "metacarpal"), "R") > 0.5)
     other[hand] += [60.0, 0.0, v[LANDMARKS["right_gluteal_furrow"], 2] - v[hand, 2].mean()]
-    assert measure(other, names=["thigh_girth", "calf_girth"]) == pytest.approx(m, abs=1e-9)
+    assert measure(other, names=legs) == pytest.approx(m, abs=1e-9)
     # on the template: the thigh is wider than the calf, both within adult ranges
     assert 400 < m["thigh_girth"] < 700 and 250 < m["calf_girth"] < 500
     assert m["calf_girth"] < m["thigh_girth"]
+    assert 250 < m["lower_thigh_girth"] < 0.85 * m["thigh_girth"]  # just above the knee: much narrower
 
 
 def test_optional_girths_only_when_asked(template):

@@ -235,7 +235,7 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
 
 # ---------------------------------------------------------------- optional limb girths (issue 11)
 
-LIMBS = ("thigh_girth", "calf_girth")
+LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth")
 
 
 def test_tables_read_the_optional_limb_girths(ansur_dir):
@@ -249,6 +249,7 @@ def test_tables_read_the_optional_limb_girths(ansur_dir):
         raw = list(csv.DictReader(f))[:5]
     assert t.values["thigh_girth"][:5].tolist() == [float(r["thighcircumference"]) for r in raw]
     assert t.values["calf_girth"][:5].tolist() == [float(r["calfcircumference"]) for r in raw]
+    assert t.values["lower_thigh_girth"][:5].tolist() == [float(r["lowerthighcircumference"]) for r in raw]
     assert not set(LIMBS) & set(read_population_table(path, measurements=CANONICAL_MEASUREMENTS).values)
 
     head = "id,gender,unit,stature,chest_girth,waist_girth,hip_girth,thigh_girth,calf_girth\n"
@@ -261,6 +262,10 @@ def test_tables_read_the_optional_limb_girths(ansur_dir):
     assert table.values["calf_girth"][0] == 390.0 and np.isnan(table.values["calf_girth"][1])  # optional: kept
     reasons = {s.row: s.reason for s in table.skipped}
     assert "thigh_girth" in reasons[3] and "implausible" in reasons[3] and "not a number" in reasons[4]
+    lower = read_population_table("id,unit,stature,lower_thigh_girth\nok,cm,175,41\nempty,cm,175,\n"
+                                  "tiny,cm,175,3\n")
+    assert lower.ids == ["ok", "empty"] and lower.values["lower_thigh_girth"][0] == 410.0
+    assert np.isnan(lower.values["lower_thigh_girth"][1]) and "lower_thigh_girth" in lower.skipped[0].reason
     without = read_population_table("id,unit,stature,chest_girth\na,mm,1750,1000\n")
     assert set(without.values) == {"stature", "chest_girth"} and not without.skipped
 
@@ -276,7 +281,7 @@ def test_limb_proxies_agree_with_the_tape_measure():
     phen = rng.uniform(0.1, 0.9, (4, 6))
     phen[:, 1] = rng.uniform(0.6, 0.95, 4)
     lc = rng.uniform(-0.6, 0.6, (4, len(S.ALL_LOCAL_CHANGES)))
-    lc[:, -2:] = rng.uniform(-1.0, 1.0, (4, 2))  # the thigh and calf local changes, over their whole range
+    lc[:, -3:] = rng.uniform(-1.0, 1.0, (4, 3))  # the thigh, calf and knee local changes, over their whole range
     full = S.full_vertices(phen, lc, S.ALL_LOCAL_CHANGES)
     sub = S._subset_model(True)
     vs = sub(torch.as_tensor(phen, dtype=sub.dtype), torch.as_tensor(lc, dtype=sub.dtype))
@@ -326,7 +331,7 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
         for k in MEASUREMENTS:
             assert m[k] == pytest.approx(res.achieved[k][i], abs=1e-3), k
     lcs = res.params[0]["local_changes"]
-    assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs
+    assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs
 
 
 def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
@@ -337,7 +342,7 @@ def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     targets, genders = limb_sample
     rows = [0, 7]
     mixed = {m: v[rows].copy() for m, v in targets.items()}
-    mixed["thigh_girth"][0] = mixed["calf_girth"][0] = np.nan  # row 0 has no limb girths
+    mixed["thigh_girth"][0] = mixed["calf_girth"][0] = mixed["lower_thigh_girth"][0] = np.nan  # row 0: no limb girths
     res = synthesize(mixed, [genders[i] for i in rows])
     alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]])
     assert tuple(res.params[0]["local_changes"]) == LOCAL_CHANGES  # its limb changes stayed out
@@ -345,6 +350,7 @@ def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     assert np.abs(res.vertices[0] - alone.vertices[0]).max() < 0.5  # mm
     assert bool(res.success[0]) == bool(alone.success[0])  # judged on the targets it has
     assert abs(res.achieved["thigh_girth"][1] - targets["thigh_girth"][7]) <= 15.0
+    assert abs(res.achieved["lower_thigh_girth"][1] - targets["lower_thigh_girth"][7]) <= 15.0
 
 
 def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
@@ -355,7 +361,8 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     lines = ["id,gender,unit," + ",".join(names)]
     for i in (0, 6):
         lines.append(f"p{i},{genders[i]},mm," + ",".join(f"{targets[m][i]:.1f}" for m in names))
-    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no calf girth
+    assert names[-1] == "lower_thigh_girth"
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no lower thigh girth
     src = tmp_path / "people.csv"
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
@@ -363,5 +370,5 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     first, second = json.loads((out / "population.json").read_text())["bodies"]
     assert set(first["target"]) == set(first["achieved"]) == set(names)
     assert abs(first["achieved"]["thigh_girth"] - first["target"]["thigh_girth"]) <= 15.0
-    assert "calf_girth" not in second["target"] and "calf_girth" not in second["achieved"]
-    assert "thigh_girth" in second["target"]
+    assert "lower_thigh_girth" not in second["target"] and "lower_thigh_girth" not in second["achieved"]
+    assert "thigh_girth" in second["target"] and "calf_girth" in second["target"]

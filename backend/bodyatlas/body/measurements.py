@@ -36,7 +36,10 @@ Planes (o = origin, n = normal):
   through the calf levels, the most posterior vertex of each 10 mm band of height from 15 %
   to 60 % of the way from the knee joint down to the ankle joint (ANSUR II calf
   circumference, "maximum horizontal circumference"; 16 levels on the template, 4-17 mm
-  apart); the range keeps the knee out.
+  apart); the range keeps the knee out;
+* lower_thigh_girth (optional): horizontal, through the right suprapatella landmark (ANSUR II
+  lower thigh circumference, "just above the knee": the front of the thigh 15 % of the way
+  from the knee joint up to the hip joint on the template, see `landmarks.find_landmarks`).
 
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's
@@ -73,7 +76,7 @@ from scipy.spatial import ConvexHull
 
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASUREMENTS
 
-LEG_GIRTHS = ("thigh_girth", "calf_girth")
+LEG_GIRTHS = ("thigh_girth", "calf_girth", "lower_thigh_girth")
 GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth") + LEG_GIRTHS
 PATH_SAMPLING_MM = 20.0
 SLEEVE_POSTURE_ALLOWANCE_MM = 45.0
@@ -262,6 +265,7 @@ def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict
         "neck_girth": (v[lm["laryngeal_prominence"]], neck_normal),  # one of the levels tried
         "thigh_girth": (v[lm[f"{LEG_SIDE}_gluteal_furrow"]], up),
         "calf_girth": (v[calf[len(calf) // 2]], up),  # one of the levels tried
+        "lower_thigh_girth": (v[lm[f"{LEG_SIDE}_suprapatella"]], up),
     }
 
 
@@ -270,7 +274,7 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
 
     `faces` is accepted for symmetry with mesh APIs but the template's connectivity is
     used (the body must be in template topology). `names` restricts the output, or asks for
-    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh and calf girth), which are
+    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf and lower thigh girth), which are
     only measured when named.
     """
     v = np.asarray(vertices, dtype=float)

@@ -18,6 +18,7 @@ CANONICAL_MEASUREMENTS = (
 OPTIONAL_MEASUREMENTS = (
     "thigh_girth",  # right thigh, horizontal, at the gluteal furrow (just below the buttock)
     "calf_girth",  # right calf, largest horizontal girth
+    "lower_thigh_girth",  # right thigh, horizontal, just above the knee (suprapatella)
 )
 MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
 
@@ -34,6 +35,7 @@ ANSUR_COLUMNS = {
     "shoulder_breadth": "biacromialbreadth",
     "thigh_girth": "thighcircumference",
     "calf_girth": "calfcircumference",
+    "lower_thigh_girth": "lowerthighcircumference",
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -51,4 +53,5 @@ PLAUSIBLE_RANGE_MM = {
     "shoulder_breadth": (280.0, 550.0),
     "thigh_girth": (300.0, 1100.0),  # ANSUR II: 412-868 mm
     "calf_girth": (200.0, 700.0),  # ANSUR II: 266-523 mm
+    "lower_thigh_girth": (200.0, 850.0),  # ANSUR II: 290-600 mm
 }

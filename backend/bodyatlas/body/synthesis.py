@@ -18,9 +18,10 @@ real tape (`measure`) between rounds and the offsets c_m = measure - proxy are u
 safeguard for meshes where they could differ. A body succeeds when every target is within
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
 
-Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth) are fitted when
-given, with their own local change each (`TARGET_LOCAL_CHANGES`); a body without one (NaN,
-or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
+Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth, lower_thigh_girth) are
+fitted when given, with their own local change each (`TARGET_LOCAL_CHANGES`; the lower thigh's is
+Anny's knee girth, since Anny's thigh girth change also widens the thigh just above the knee); a
+body without one (NaN, or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
 
@@ -47,7 +48,8 @@ LOCAL_CHANGES = (
     "torso-scale-depth-incr", "neck-scale-depth-incr",
 )
 # Local changes only a body with the optional target may use (they stay 0 for the others).
-TARGET_LOCAL_CHANGES = {"thigh_girth": "measure-thigh-circ-incr", "calf_girth": "measure-calf-circ-incr"}
+TARGET_LOCAL_CHANGES = {"thigh_girth": "measure-thigh-circ-incr", "calf_girth": "measure-calf-circ-incr",
+                        "lower_thigh_girth": "measure-knee-circ-incr"}
 ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(TARGET_LOCAL_CHANGES.values())
 FREE_PHENOTYPES = ("age", "muscle", "weight", "height", "proportions")
 # Bounds of the free phenotypes: adults (Anny's age 2/3 is a young adult, 1 is old).
@@ -180,7 +182,7 @@ def full_body(phen: np.ndarray, lc: np.ndarray, local_changes=LOCAL_CHANGES) -> 
 @functools.lru_cache(maxsize=2)
 def _proxy_definition(legs: bool = False):
     """Template vertex subset and the proxies' index arrays (into the subset); `legs` adds the
-    thigh and calf sections (a larger subset, used only when a batch targets them)."""
+    thigh, calf and lower thigh sections (a larger subset, used only when a batch targets them)."""
     t = load_template()
     d = definitions()
     lm = d["landmarks"]
@@ -277,6 +279,8 @@ def proxy_measure(torch, vs, names):
                 levels = [(vs[:, lm["buttock_point"]], up.expand(len(vs), 3))]
             elif name == "thigh_girth":
                 levels = [(vs[:, lm[f"{LEG_SIDE}_gluteal_furrow"]], up.expand(len(vs), 3))]
+            elif name == "lower_thigh_girth":
+                levels = [(vs[:, lm[f"{LEG_SIDE}_suprapatella"]], up.expand(len(vs), 3))]
             elif name == "calf_girth":
                 # the largest section of the calf levels: found without a graph (Cauchy's formula, not
                 # 16 x B hulls), then cut again differentiably at each body's own level (the max's
@@ -354,7 +358,7 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     achieved and per-body success (every target within `TOLERANCE_MM`). `progress` is
     called with the number of bodies finished.
 
-    Targets are canonical names plus, optionally, `thigh_girth` and `calf_girth`; an optional
+    Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth` and `lower_thigh_girth`; an optional
     target may be NaN for a body that has no such value (that body is fitted without it and
     its achieved value is still measured).
     """
