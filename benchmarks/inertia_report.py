@@ -5,7 +5,7 @@ which never sees `weightkg`), then cut into segments (`bodyatlas.body.inertia`).
 each N men and N women of the ANSUR II training split, run side by side:
 
 * `population`: a random sample, synthesised from the ten canonical measurements plus the
-  thigh and calf girths (the product's synthesis when a table has them);
+  thigh, lower thigh and calf girths (the product's synthesis when a table has them);
 * `population-ten`: the same people from the ten canonical measurements only;
 * `deleva-like`: people whose body-mass index is within 1.5 kg/m^2 of de Leva's (1996)
   subjects' mean (men 73.0 kg, 1.741 m; women 61.99 kg, 1.735 m), with the limb girths.
@@ -198,8 +198,8 @@ def render(results: dict, args) -> list[str]:
              "which never sees `weightkg`; masses use " + DENSITY_SOURCE + ". Samples (ANSUR II training "
              f"split, seed {args.seed}, up to {args.n} per gender):", "",
              "- `population`: men and women drawn at random; targets: the ten canonical measurements plus "
-             "`thigh_girth` and `calf_girth` (ANSUR's `thighcircumference`, `calfcircumference`), as the "
-             "product synthesises any table that has them;",
+             "`thigh_girth`, `lower_thigh_girth` and `calf_girth` (ANSUR's `thighcircumference`, "
+             "`lowerthighcircumference`, `calfcircumference`), as the product synthesises any table that has them;",
              "- `population-ten`: the same people, the ten canonical measurements only;",
              f"- `deleva-like`: people whose measured BMI is within {BMI_WINDOW} kg/m^2 of the mean BMI of de "
              "Leva's (Zatsiorsky's) subjects (" + ", ".join(
