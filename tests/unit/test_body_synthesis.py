@@ -281,7 +281,8 @@ def test_limb_proxies_agree_with_the_tape_measure():
     phen = rng.uniform(0.1, 0.9, (4, 6))
     phen[:, 1] = rng.uniform(0.6, 0.95, 4)
     lc = rng.uniform(-0.6, 0.6, (4, len(S.ALL_LOCAL_CHANGES)))
-    lc[:, -3:] = rng.uniform(-1.0, 1.0, (4, 3))  # the thigh, calf and knee local changes, over their whole range
+    n_limb = len(S.ALL_LOCAL_CHANGES) - len(S.LOCAL_CHANGES)
+    lc[:, -n_limb:] = rng.uniform(-1.0, 1.0, (4, n_limb))  # the limbs' local changes, over their whole range
     full = S.full_vertices(phen, lc, S.ALL_LOCAL_CHANGES)
     sub = S._subset_model(True)
     vs = sub(torch.as_tensor(phen, dtype=sub.dtype), torch.as_tensor(lc, dtype=sub.dtype))
@@ -332,6 +333,12 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
             assert m[k] == pytest.approx(res.achieved[k][i], abs=1e-3), k
     lcs = res.params[0]["local_changes"]
     assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs
+    # the tied thigh width sets both legs alike, and the parameters (Anny's names) rebuild the body
+    assert lcs["l-upperleg-scale-horiz-incr"] == lcs["r-upperleg-scale-horiz-incr"]
+    from bodyatlas.body.model import rest_vertices
+
+    p = json.loads(json.dumps(res.params[0]))
+    assert np.abs(rest_vertices(p["phenotype"], p["local_changes"]) - res.vertices[0]).max() < 0.5
 
 
 def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):

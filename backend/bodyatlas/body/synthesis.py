@@ -19,8 +19,9 @@ safeguard for meshes where they could differ. A body succeeds when every target 
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
 
 Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth, lower_thigh_girth) are
-fitted when given, with their own local change each (`TARGET_LOCAL_CHANGES`; the lower thigh's is
-Anny's knee girth, since Anny's thigh girth change also widens the thigh just above the knee); a
+fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's girth change
+and both thighs' width, tied left = right; the lower thigh's is Anny's knee girth, since Anny's
+thigh girth change also widens the thigh just above the knee); a
 body without one (NaN, or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
@@ -47,10 +48,20 @@ LOCAL_CHANGES = (
     "measure-waisttohip-dist-incr", "buttocks-volume-incr", "stomach-pregnant-incr",
     "torso-scale-depth-incr", "neck-scale-depth-incr",
 )
-# Local changes only a body with the optional target may use (they stay 0 for the others).
-TARGET_LOCAL_CHANGES = {"thigh_girth": "measure-thigh-circ-incr", "calf_girth": "measure-calf-circ-incr",
-                        "lower_thigh_girth": "measure-knee-circ-incr"}
-ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(TARGET_LOCAL_CHANGES.values())
+# Parameters that set an Anny local change on both sides to one value (the legs stay alike).
+TIED_LOCAL_CHANGES = {"upperlegs-scale-horiz-incr": ("l-upperleg-scale-horiz-incr", "r-upperleg-scale-horiz-incr")}
+# Local changes only a body with the optional target may use (they stay 0 for the others). The thigh
+# has two: Anny's measure-thigh-circ-incr adds at most 55 mm of girth, and it saturated for over 40 %
+# of ANSUR II's people.
+TARGET_LOCAL_CHANGES = {"thigh_girth": ("measure-thigh-circ-incr", "upperlegs-scale-horiz-incr"),
+                        "calf_girth": ("measure-calf-circ-incr",),
+                        "lower_thigh_girth": ("measure-knee-circ-incr",)}
+ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(c for cs in TARGET_LOCAL_CHANGES.values() for c in cs)
+
+
+def anny_labels(local_change: str) -> tuple[str, ...]:
+    """The Anny local changes a fitted parameter sets (a tied one: both sides, to its value)."""
+    return TIED_LOCAL_CHANGES.get(local_change, (local_change,))
 FREE_PHENOTYPES = ("age", "muscle", "weight", "height", "proportions")
 # Bounds of the free phenotypes: adults (Anny's age 2/3 is a young adult, 1 is old).
 PHENOTYPE_BOUNDS = {"gender": (0.0, 1.0), "age": (0.6, 0.95), "muscle": (0.0, 1.0), "weight": (0.0, 1.0),
@@ -95,14 +106,14 @@ class _SubsetModel:
         self.model = m
         n_lc = len(m.local_change_labels)
         n_phen = m.blendshapes.shape[0] - 2 * n_lc - len(m.facial_action_labels)
-        lc_idx = [m.local_change_labels.index(n) for n in local_changes]
+        lc_idx = [[m.local_change_labels.index(a) for a in anny_labels(n)] for n in local_changes]
         idx = torch.as_tensor(vertex_ids, dtype=torch.long)
         bs = m.blendshapes[:, idx].to(self.dtype) * M_TO_MM
         self.template = (m.template_vertices[idx].to(self.dtype) * M_TO_MM)
         self.phen_shapes = bs[:n_phen].reshape(n_phen, -1)
         base = n_phen + len(m.facial_action_labels)
-        self.pos_shapes = bs[[base + 2 * i for i in lc_idx]].reshape(len(lc_idx), -1)
-        self.neg_shapes = bs[[base + 2 * i + 1 for i in lc_idx]].reshape(len(lc_idx), -1)
+        self.pos_shapes = torch.stack([sum(bs[base + 2 * i] for i in ii) for ii in lc_idx]).reshape(len(lc_idx), -1)
+        self.neg_shapes = torch.stack([sum(bs[base + 2 * i + 1] for i in ii) for ii in lc_idx]).reshape(len(lc_idx), -1)
         self.n_vertices = len(vertex_ids)
         self.local_changes = tuple(local_changes)
         # Phenotype blendshape k is a product of the interpolation weights of a few variations:
@@ -169,7 +180,8 @@ def full_body(phen: np.ndarray, lc: np.ndarray, local_changes=LOCAL_CHANGES) -> 
     m = anny_model("default")
     full_lc = torch.zeros(len(phen), len(m.local_change_labels), dtype=m.blendshapes.dtype)
     for j, name in enumerate(local_changes):
-        full_lc[:, m.local_change_labels.index(name)] = torch.as_tensor(lc[:, j], dtype=full_lc.dtype)
+        for label in anny_labels(name):
+            full_lc[:, m.local_change_labels.index(label)] = torch.as_tensor(lc[:, j], dtype=full_lc.dtype)
     with torch.no_grad():
         coeffs = m._get_phenotype_blendshape_coefficients(
             torch.as_tensor(phen, dtype=m.blendshapes.dtype), full_lc,
@@ -415,7 +427,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
     legs = any(m in LEG_GIRTHS for m in names)
     sub = _subset_model(legs)
-    local_changes = LOCAL_CHANGES + tuple(TARGET_LOCAL_CHANGES[m] for m in names if m in TARGET_LOCAL_CHANGES)
+    local_changes = LOCAL_CHANGES + tuple(c for m in names for c in TARGET_LOCAL_CHANGES.get(m, ()))
     columns = [sub.local_changes.index(c) for c in local_changes]
     labels = list(sub.model.phenotype_labels)
     n, n_free, n_lc = len(genders), len(FREE_PHENOTYPES), len(local_changes)
@@ -423,8 +435,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     has = torch.tensor(np.isfinite(tgm), dtype=sub.dtype)  # (n, M) 1 where the body has the target
     target = torch.tensor(np.nan_to_num(tgm), dtype=sub.dtype)
     free = torch.ones(n, n_free + 1 + n_lc, dtype=sub.dtype)  # (n, P) 0 for a gated local change
-    for m, c in TARGET_LOCAL_CHANGES.items():
-        if m in names:
+    for m, cs in TARGET_LOCAL_CHANGES.items():
+        for c in cs if m in names else ():
             free[:, n_free + 1 + local_changes.index(c)] = has[:, names.index(m)]
     gated = bool((free == 0).any())
     sqrt_w = torch.tensor([1.0 if m in TOLERANCE_MM else 0.3 for m in names], dtype=sub.dtype).sqrt()
@@ -489,8 +501,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     success = ((err <= tol) | np.isnan(tgm)).all(axis=1)  # a body is judged on the targets it has
     frozen = (free[:, n_free + 1:] == 0).numpy()
     params_out = [{"phenotype": {k: round(float(phen[i, j]), 5) for j, k in enumerate(labels)},
-                   "local_changes": {k: round(float(lc[i, j]), 5) for j, k in enumerate(local_changes)
-                                     if not frozen[i, j]}}
+                   "local_changes": {a: round(float(lc[i, j]), 5) for j, k in enumerate(local_changes)
+                                     if not frozen[i, j] for a in anny_labels(k)}}
                   for i in range(n)]
     return SynthesisResult(vertices=verts if return_vertices else None, params=params_out, target=tg,
                            achieved={m: achieved[:, j] for j, m in enumerate(names)}, success=success,
