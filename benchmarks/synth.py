@@ -102,9 +102,11 @@ def main() -> int:
         total_wall += wall
         total_cpu += cpu
         rows = {}
+        ten_ok = np.all([np.abs(res.achieved[m] - targets[m]) <= TOLERANCE_MM.get(m, 15.0)
+                         for m in CANONICAL_MEASUREMENTS], axis=0).mean()
         print(f"\n{g.lower()}: {len(idx)} ANSUR II rows, {wall:.1f} s wall ({cpu:.1f} s CPU), "
-              f"all {len(names)} targets within tolerance for {res.success.mean():.1%}; "
-              f"load average {os.getloadavg()[0]:.1f}")
+              f"all {len(names)} targets within tolerance for {res.success.mean():.1%} "
+              f"(the ten canonical: {ten_ok:.1%}); load average {os.getloadavg()[0]:.1f}")
         print(f"  {'measurement':18s} {'median':>7s} {'p90':>7s} {'max':>7s} {'bias':>7s} {'tol':>5s} {'within':>7s}")
         for m in names:
             e = res.achieved[m] - targets[m]
@@ -117,7 +119,8 @@ def main() -> int:
             print(f"  {m:18s} {rows[m]['median']:7.1f} {rows[m]['p90']:7.1f} {rows[m]['max']:7.1f} "
                   f"{rows[m]['bias']:7.1f} {tol:5.0f} {rows[m]['within']:7.1%}{flag}")
         figures["genders"][g.lower()] = {"n": len(idx), "wall_s": wall, "cpu_s": cpu, "loadavg_end": os.getloadavg()[0],
-                                         "success": float(res.success.mean()), "errors_mm": rows}
+                                         "success": float(res.success.mean()), "success_ten": float(ten_ok),
+                                         "errors_mm": rows}
     per_1000 = total_wall / total_n * 1000
     print(f"\n(* = acceptance measurement: >= 90 % within tolerance required)")
     print(f"speed: {total_n} bodies in {total_wall:.1f} s wall ({total_cpu:.1f} s CPU, {args.threads} threads) "
