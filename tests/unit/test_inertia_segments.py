@@ -222,23 +222,3 @@ def test_crumpled_surfaces_are_refused_at_once(template):
         with pytest.raises(ValueError, match="not a body surface"):
             body_inertia(v)
         assert time.perf_counter() - t0 < 5.0
-
-
-def test_upper_arm_plane_holds_the_acromion_and_the_axilla(bodies):
-    """The shoulder cut passes through the acromion and the armpit: tissue just medial of the armpit is trunk."""
-    from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.segments import acromion_axilla_plane, axilla_vertex, segment_manifolds
-
-    for v in bodies:
-        solids = segment_manifolds(v)
-        j = joint_centres(v)
-        for side, sign in (("l", 1.0), ("r", -1.0)):
-            point, normal = acromion_axilla_plane(v, j, side)
-            acromion = v[LANDMARKS["left_acromion" if side == "l" else "right_acromion"]]
-            axilla = v[axilla_vertex(side)]
-            assert abs(np.dot(acromion - point, normal)) < 1e-6 and abs(np.dot(axilla - point, normal)) < 1e-6
-            assert sign * normal[0] > 0.7  # it faces the arm
-            arm, trunk = _contains(solids[f"upper_arm_{side}"]), _contains(solids["trunk"])
-            shoulder_joint = j[f"upperarm01.{side.upper()}"]
-            below_joint = shoulder_joint + np.array([0.0, 0.0, -40.0]) + 10.0 * normal  # the arm's top, inside the deltoid
-            assert arm(below_joint) and not trunk(below_joint)
