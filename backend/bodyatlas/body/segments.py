@@ -9,29 +9,26 @@ left out) is labelled with the segment that carries most of its skin weight,
     label(v) = argmax_s  sum_{b in bones(s)} w_{v,b}.
 
 Between a segment and its parent the label boundary is a ring of vertices around the
-joint (ring indices are computed once on the template). The cut planes follow
-Zatsiorsky & Seluyanov's gamma-scan segmentation wherever de Leva's mass fractions depend
-on it, each built from points every body carries, so the planes follow each body's own
-shape and pose (`JOINT_PLANE`):
+joint. Every joint plane but the hip's passes through the joint centre c; its normal n
+(towards the child) is, per joint (`JOINT_PLANE`), the direction of least variance of
+that ring (the oblique acromion-to-axilla plane of the shoulder, the neck's base), or
+perpendicular to a bone (knee, elbow, wrist, ankle). Ring indices are computed once on
+the template, so the planes follow every body's own shape and pose.
 
-* head (with the neck): ends at the neck's base, the plane through the cervicale (C7) and
-  the suprasternale that holds the body's left-right axis (de Leva's trunk runs from these
-  points down);
-* upper arm: the plane through the acromion and the axilla (the highest point of the
-  armpit: the lowest vertex of the arm's skin-weight ring) that holds the body's
-  antero-posterior axis;
-* thigh: the plane through the anterior superior iliac spine (iliospinale) inclined at
-  37 degrees to the sagittal plane, the line of a brief's leg opening. It holds the
-  antero-posterior axis a (so it cuts the front and the buttock at the same height), and
-  its normal is
+The neck and the hip follow Zatsiorsky & Seluyanov's gamma-scan segmentation, whose
+segments de Leva's mass fractions describe. The head (with the neck) ends at the neck's
+base, the plane through the cervicale (C7) and the suprasternale that holds the body's
+left-right axis (de Leva's trunk runs from these points down). The thigh is separated from the trunk by the plane through the
+anterior superior iliac spine (iliospinale) inclined at 37 degrees to the sagittal plane,
+the line of a brief's leg opening. The plane holds the body's antero-posterior axis a
+(so it cuts the front and the buttock at the same height), and its normal is
 
-      n = cos(37 deg) l - sin(37 deg) u      (l: towards the thigh's side, u: up),
+    n = cos(37 deg) l - sin(37 deg) u      (l: towards the thigh's side, u: up),
 
-  so it rises 1 / tan(37 deg) = 1.33 mm per mm outwards. Skin shows no iliac spine, so the
-  plane is laid through the crotch point, where it meets the midline: on the template the
-  plane then passes 7 mm from the iliospinale that Bell et al. (1990)'s pelvic proportions
-  place from the hip joint centres;
-* elbow, knee, wrist, ankle: through the joint centre c, perpendicular to a bone.
+so it rises 1 / tan(37 deg) = 1.33 mm per mm outwards. Skin shows no iliac spine, so the
+plane is laid through the crotch point, where it meets the midline: on the template the
+plane then passes 7 mm from the iliospinale that Bell et al. (1990)'s pelvic proportions
+place from the hip joint centres.
 
 Segments are peeled from the closed body mesh, proximal first: the current piece is
 split by the child's joint plane {x : (x - c) . n = 0}; the parts on the child's side
@@ -56,7 +53,7 @@ from bodyatlas.body.landmarks import LANDMARKS
 from bodyatlas.body.template import Template, cache_dir, load_template
 
 # Bumped whenever a change to the cut planes or to inertia.py changes the results (keys cached inertia).
-SEGMENTATION_VERSION = 5
+SEGMENTATION_VERSION = 4
 
 # (segment, parent segment, bone whose head is the proximal joint, bone whose head is the distal end)
 SEGMENT_TREE = (
@@ -80,15 +77,18 @@ SEGMENT_PARENT = {s: p for s, p, *_ in SEGMENT_TREE}
 SEGMENT_JOINT_BONE = {s: b for s, _, b, _ in SEGMENT_TREE}
 SEGMENT_END_BONE = {s: e for s, _, _, e in SEGMENT_TREE}
 
-# How each joint plane is laid (see the module docstring):
+# How each joint plane is oriented (it always passes through the joint centre):
+# "ring": parallel to the least-squares plane of the skin-weight boundary ring (the
+#   oblique anatomical planes of the shoulder (acromion to axilla) and of the neck);
 # "neck_base": through the cervicale and the suprasternale, holding the left-right axis;
-# "acromion_axilla": through the acromion and the axilla, holding the antero-posterior axis;
-# "iliospinale": Zatsiorsky's hip plane, through the crotch at 37 deg to the sagittal plane;
-# "parent": through the joint centre, perpendicular to the parent bone (wrist, ankle: the hand
-#   and foot turn away from the forearm and shank, and the cut must not take the heel or the wrist bones);
-# "bisector": through the joint centre, perpendicular to the mean of the two bones (elbow, knee).
-JOINT_PLANE = {"head": "neck_base", "upper_arm": "acromion_axilla", "thigh": "iliospinale",
-               "forearm": "bisector", "shank": "bisector", "hand": "parent", "foot": "parent"}
+# "iliospinale": Zatsiorsky's hip plane (see the module docstring), through the crotch;
+# "child": perpendicular to the segment's own bone (an alternative at the hip: across the
+#   femur at the hip joint centre);
+# "parent": perpendicular to the parent bone (wrist, ankle: the hand and foot turn away
+#   from the forearm and shank, and the cut must not take the heel or the wrist bones);
+# "bisector": perpendicular to the mean of the two bone directions (elbow, knee).
+JOINT_PLANE = {"head": "neck_base", "upper_arm": "ring", "thigh": "iliospinale", "forearm": "bisector",
+               "shank": "bisector", "hand": "parent", "foot": "parent"}
 HIP_PLANE_TILT_DEG = 37.0  # Zatsiorsky's thigh plane: its angle to the sagittal plane
 
 # Bone name prefixes -> segment kind (sided bones get _l / _r).
@@ -164,65 +164,42 @@ def template_segmentation() -> Segmentation:
 
 
 def joint_planes(vertices: np.ndarray, segmentation: Segmentation | None = None) -> dict:
-    """Cut plane of every non-root segment: {child: (point (3,), unit normal (3,) towards the child)}.
+    """Joint plane of every non-root segment: {child: (centre (3,), unit normal (3,) towards the child)}.
 
-    Laid per joint as `JOINT_PLANE` says; a plane through a joint centre c is
-    {x : (x - c) . n = 0} with n along the parent bone or the two bones' bisector.
+    The plane passes through the joint centre (the child's proximal bone head) and is
+    parallel to the total-least-squares plane of the joint ring: normal = right singular
+    vector of the centred ring coordinates with the smallest singular value.
     """
     seg = segmentation or template_segmentation()
     v = np.asarray(vertices, dtype=np.float64)
     joints = joint_centres(v)
     planes = {}
     for child, ring in seg.joint_rings.items():
-        side = "l" if child.endswith("_l") else "r"
+        parent = SEGMENT_PARENT[child]
+        centre = joints[SEGMENT_JOINT_BONE[child]]
+        along_parent = _unit(centre - joints[SEGMENT_JOINT_BONE[parent]])
+        along_child = _unit(joints[SEGMENT_END_BONE[child]] - centre)
         kind = JOINT_PLANE[child.rsplit("_", 1)[0] if child.endswith(("_l", "_r")) else child]
         if kind == "iliospinale":
-            planes[child] = iliospinale_plane(v, joints, side)
-        elif kind == "neck_base":
+            planes[child] = iliospinale_plane(v, joints, "l" if child.endswith("_l") else "r")
+            continue
+        if kind == "neck_base":
             planes[child] = neck_base_plane(v, joints)
-        elif kind == "acromion_axilla":
-            planes[child] = acromion_axilla_plane(v, joints, side, seg)
+            continue
+        if kind == "parent":
+            normal = along_parent
+        elif kind == "child":
+            normal = along_child
+        elif kind == "bisector":
+            normal = _unit(along_parent + along_child)
         else:
-            centre = joints[SEGMENT_JOINT_BONE[child]]
-            along_parent = _unit(centre - joints[SEGMENT_JOINT_BONE[SEGMENT_PARENT[child]]])
-            along_child = _unit(joints[SEGMENT_END_BONE[child]] - centre)
-            normal = along_parent if kind == "parent" else _unit(along_parent + along_child)
-            if np.dot(v[seg.segment_vertices(child)].mean(axis=0) - centre, normal) < 0:
-                normal = -normal
-            planes[child] = (centre, normal)
+            pts = v[ring]
+            normal = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)[2][2]
+        child_centroid = v[seg.segment_vertices(child)].mean(axis=0)
+        if np.dot(child_centroid - centre, normal) < 0:
+            normal = -normal
+        planes[child] = (centre, normal)
     return planes
-
-
-def _body_axes(joints: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(l, u): unit left-right axis (right to left hip joint centre) and up (mid-hip to neck, made orthogonal to l)."""
-    lateral = _unit(joints["upperleg01.L"] - joints["upperleg01.R"])
-    up = joints["neck01"] - 0.5 * (joints["upperleg01.L"] + joints["upperleg01.R"])
-    return lateral, _unit(up - np.dot(up, lateral) * lateral)
-
-
-def axilla_vertex(side: str = "l", segmentation: Segmentation | None = None) -> int:
-    """Template vertex of the axilla: the lowest vertex of the upper arm's skin-weight ring."""
-    seg = segmentation or template_segmentation()
-    ring = seg.joint_rings[f"upper_arm_{side}"]
-    return int(ring[np.argmin(load_template().vertices[ring, 2])])
-
-
-def acromion_axilla_plane(vertices: np.ndarray, joints: dict | None = None, side: str = "l",
-                          segmentation: Segmentation | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(point, unit normal towards the arm) of the plane through the acromion and the axilla.
-
-    n = unit(a x (acromion - axilla)), a = u x l the antero-posterior axis, signed towards
-    the arm's side; the point is the two landmarks' midpoint.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    j = joints or joint_centres(v)
-    lateral, up = _body_axes(j)
-    acromion = v[LANDMARKS["left_acromion" if side == "l" else "right_acromion"]]
-    axilla = v[axilla_vertex(side, segmentation)]
-    normal = _unit(np.cross(np.cross(up, lateral), acromion - axilla))
-    if np.dot(normal, lateral) * (1.0 if side == "l" else -1.0) < 0:
-        normal = -normal
-    return 0.5 * (acromion + axilla), normal
 
 
 JOINT_BONES = tuple(sorted(set(SEGMENT_JOINT_BONE.values()) | set(SEGMENT_END_BONE.values())))
@@ -321,7 +298,9 @@ def iliospinale_plane(vertices: np.ndarray, joints: dict | None = None, side: st
     """
     v = np.asarray(vertices, dtype=np.float64)
     j = joints or joint_centres(v)
-    lateral, up = _body_axes(j)
+    lateral = _unit(j["upperleg01.L"] - j["upperleg01.R"])
+    up = j["neck01"] - 0.5 * (j["upperleg01.L"] + j["upperleg01.R"])
+    up = _unit(up - np.dot(up, lateral) * lateral)
     sign = 1.0 if side == "l" else -1.0
     tilt = np.deg2rad(tilt_deg)
     return v[LANDMARKS["crotch"]], sign * np.cos(tilt) * lateral - np.sin(tilt) * up
@@ -336,7 +315,7 @@ def neck_base_plane(vertices: np.ndarray, joints: dict | None = None) -> tuple[n
     v = np.asarray(vertices, dtype=np.float64)
     j = joints or joint_centres(v)
     back, front = v[LANDMARKS["cervicale"]], v[LANDMARKS["suprasternale"]]
-    normal = _unit(np.cross(_body_axes(j)[0], back - front))
+    normal = _unit(np.cross(_unit(j["upperleg01.L"] - j["upperleg01.R"]), back - front))
     if np.dot(normal, j["head"] - j["neck01"]) < 0:
         normal = -normal
     return 0.5 * (back + front), normal
