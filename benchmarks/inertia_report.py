@@ -196,15 +196,20 @@ def render(results: dict, args) -> list[str]:
              f"--samples {','.join(results)}`), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
              "Every body is synthesised from tape measurements only (`bodyatlas.body.synthesis.synthesize`), "
              "which never sees `weightkg`; masses use " + DENSITY_SOURCE + ". Samples (ANSUR II training "
-             f"split, seed {args.seed}, up to {args.n} per gender):", "",
-             "- `population`: men and women drawn at random; targets: the ten canonical measurements plus "
-             "`thigh_girth`, `lower_thigh_girth` and `calf_girth` (ANSUR's `thighcircumference`, "
-             "`lowerthighcircumference`, `calfcircumference`), as the product synthesises any table that has them;",
-             "- `population-ten`: the same people, the ten canonical measurements only;",
-             f"- `deleva-like`: people whose measured BMI is within {BMI_WINDOW} kg/m^2 of the mean BMI of de "
-             "Leva's (Zatsiorsky's) subjects (" + ", ".join(
-                 f"{LABEL[g]} {m:.2f} kg / {s:.3f} m = {m / s ** 2:.1f}" for g, (s, m) in DE_LEVA_SUBJECTS.items())
-             + " kg/m^2), with the limb girths: the population the reference fractions describe.", ""]
+             f"split, seed {args.seed}, up to {args.n} per gender):", ""]
+    described = {
+        "population": "men and women drawn at random; targets: the ten canonical measurements plus `thigh_girth`, "
+                      "`lower_thigh_girth` and `calf_girth` (ANSUR's `thighcircumference`, "
+                      "`lowerthighcircumference`, `calfcircumference`), as the product synthesises any table that "
+                      "has them;",
+        "population-ten": "the same people, the ten canonical measurements only;",
+        "deleva-like": f"people whose measured BMI is within {BMI_WINDOW} kg/m^2 of the mean BMI of de Leva's "
+                       "(Zatsiorsky's) subjects (" + ", ".join(
+                           f"{LABEL[g]} {m:.2f} kg / {s:.3f} m = {m / s ** 2:.1f}"
+                           for g, (s, m) in DE_LEVA_SUBJECTS.items())
+                       + " kg/m^2), with the limb girths: the population the reference fractions describe.",
+    }
+    lines += [f"- `{name}`: {described[name]}" for name in results] + [""]
     lines += ["## Acceptance figures", "",
               "Aims (issue 11): whole-body mass MAPE <= 6 %; head, trunk and thigh mass fractions within "
               "2 pp of de Leva.", "",
@@ -283,7 +288,8 @@ def render(results: dict, args) -> list[str]:
               "iliospinale inclined at 37 degrees to the sagittal plane (laid through the crotch point, which "
               "it meets at the midline; 7 mm from Bell's iliospinale on the template). The other joints are cut "
               "through the joint centre (Anny's bone head, predicted from the vertices by a fitted linear "
-              "regressor): parallel to the skin-weight boundary ring at the shoulder (acromion-axilla), across "
+              "regressor): parallel to the skin-weight boundary ring at the shoulder (an oblique plane that "
+              "passes 45 mm lateral of the armpit on the template), across "
               "the parent bone at the wrist and ankle, across the bisector of the two bones at the elbow and "
               "knee. Limbs are cut off the trunk first, then within the limb. Mass properties are the exact "
               "polyhedral integrals (trimesh) of each closed segment.", ""]

@@ -11,7 +11,8 @@ left out) is labelled with the segment that carries most of its skin weight,
 Between a segment and its parent the label boundary is a ring of vertices around the
 joint. Every joint plane but the hip's passes through the joint centre c; its normal n
 (towards the child) is, per joint (`JOINT_PLANE`), the direction of least variance of
-that ring (the oblique acromion-to-axilla plane of the shoulder, the neck's base), or
+that ring (the shoulder's oblique plane; on the template it passes 45 mm lateral of the
+armpit), or
 perpendicular to a bone (knee, elbow, wrist, ankle). Ring indices are computed once on
 the template, so the planes follow every body's own shape and pose.
 
@@ -79,7 +80,7 @@ SEGMENT_END_BONE = {s: e for s, _, _, e in SEGMENT_TREE}
 
 # How each joint plane is oriented (it always passes through the joint centre):
 # "ring": parallel to the least-squares plane of the skin-weight boundary ring (the
-#   oblique anatomical planes of the shoulder (acromion to axilla) and of the neck);
+#   shoulder's oblique plane; an acromion-axilla plane was tried and reached some wide hips);
 # "neck_base": through the cervicale and the suprasternale, holding the left-right axis;
 # "iliospinale": Zatsiorsky's hip plane (see the module docstring), through the crotch;
 # "child": perpendicular to the segment's own bone (an alternative at the hip: across the
