@@ -14,18 +14,22 @@ KEY_TOLERANCE = {"stature": 10.0, "chest_girth": 10.0, "waist_girth": 10.0, "hip
                  "neck_girth": 15.0, "sleeve_length": 15.0}
 
 
-@pytest.fixture(scope="module")
-def ansur_sample(ansur_dir):
+def _ansur_rows(ansur_dir, per_gender: int, seed: int, names=None):
+    """(targets {name: (2n,)}, genders): `per_gender` random men then women of the ANSUR II training split."""
     from bodyatlas.body.tables import read_population_table
 
-    rows = []
-    for g, n in (("MALE", 14), ("FEMALE", 14)):
+    parts = []
+    for g in ("MALE", "FEMALE"):
         t = read_population_table(ansur_dir / f"ANSUR_II_{g}_train.csv")
-        idx = np.random.default_rng(7).choice(len(t), n, replace=False)
-        rows.append(({m: v[idx] for m, v in t.values.items()}, [t.genders[i] for i in idx]))
-    targets = {m: np.concatenate([r[0][m] for r in rows]) for m in CANONICAL_MEASUREMENTS}
-    genders = rows[0][1] + rows[1][1]
-    return targets, genders
+        idx = np.random.default_rng(seed).choice(len(t), per_gender, replace=False)
+        parts.append(({m: v[idx] for m, v in t.values.items()}, [t.genders[i] for i in idx]))
+    targets = {m: np.concatenate([p[0][m] for p in parts]) for m in (names or parts[0][0])}
+    return targets, parts[0][1] + parts[1][1]
+
+
+@pytest.fixture(scope="module")
+def ansur_sample(ansur_dir):
+    return _ansur_rows(ansur_dir, 14, 7, CANONICAL_MEASUREMENTS)
 
 
 @pytest.fixture(scope="module")
@@ -295,16 +299,9 @@ def test_limb_proxies_agree_with_the_tape_measure():
 
 @pytest.fixture(scope="module")
 def limb_sample(ansur_dir):
-    from bodyatlas.body.tables import read_population_table
-
-    parts = []
-    for g in ("MALE", "FEMALE"):
-        t = read_population_table(ansur_dir / f"ANSUR_II_{g}_train.csv")
-        idx = np.random.default_rng(11).choice(len(t), 6, replace=False)
-        parts.append(({m: v[idx] for m, v in t.values.items()}, [t.genders[i] for i in idx]))
-    targets = {m: np.concatenate([p[0][m] for p in parts]) for m in parts[0][0]}
+    targets, genders = _ansur_rows(ansur_dir, 6, 11)
     assert set(LIMBS) <= set(targets)
-    return targets, parts[0][1] + parts[1][1]
+    return targets, genders
 
 
 @pytest.fixture(scope="module")
