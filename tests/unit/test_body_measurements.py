@@ -186,8 +186,11 @@ def test_optional_girths_only_when_asked(template):
     moved = measure(template.vertices * 1.1 + [5.0, -30.0, 800.0], names=OPTIONAL_MEASUREMENTS)
     for k in OPTIONAL_MEASUREMENTS:
         # the wrist's plane follows the forearm's joint estimates (template heads moved by their vertices'
-        # mean displacement): exact under a translation, not under a scaling (3e-5 off at 10 %)
-        assert moved[k] == pytest.approx(1.1 * m[k], rel=1e-4 if k == "wrist_girth" else 1e-6), k
+        # mean displacement): exact under a translation, not under a scaling (3e-5 off at 10 %); the forearm's
+        # levels are placed along that axis by both joint estimates, 1.2e-3 off at 10 %
+        rel = {"wrist_girth": 1e-4, "forearm_girth": 2e-3}.get(k, 1e-6)
+        assert moved[k] == pytest.approx(1.1 * m[k], rel=rel), k
+        assert measure(template.vertices + [5.0, -30.0, 800.0], names=[k])[k] == pytest.approx(m[k], abs=1e-6), k
 
 
 # ---------------------------------------------------------------- optional wrist girth
@@ -248,3 +251,46 @@ def test_wrist_girth_measures_the_right_wrist_only(template):
     along = (rel @ a)[:, None] * a
     thick[fore] = e + along + 1.1 * (rel - along)
     assert measure(thick, names=["wrist_girth"])["wrist_girth"] == pytest.approx(1.1 * g, rel=0.01)
+
+
+# ---------------------------------------------------------------- optional forearm girth
+
+def test_forearm_girth_of_a_cylinder_and_of_a_cone(template):
+    """On a round forearm the forearm girth is 2 pi r (its planes are perpendicular to the axis); on a
+    forearm tapering from the elbow it is the widest of its levels, the one 10 % of the way down."""
+    from bodyatlas.body.landmarks import bone_weight
+    from bodyatlas.body.measurements import FOREARM_LEVELS, arm_joint
+
+    for r in (38.0, 50.0):
+        g = measure(_right_forearm_as_cylinder(template, r), names=["forearm_girth"])["forearm_girth"]
+        assert 0.98 * 2 * math.pi * r <= g <= 2 * math.pi * r * (1 + 1e-9), r
+    v = _right_forearm_as_cylinder(template, 40.0)
+    fore = (template.component_labels == 0) & (bone_weight(template, ("lowerarm", "wrist"), "R") > 0.5)
+    e, w = arm_joint(v, "elbow"), arm_joint(v, "wrist")
+    length = np.linalg.norm(w - e)
+    a = (w - e) / length
+    along = (v[fore] - e) @ a
+    radius = 50.0 - 20.0 * np.clip(along / length, 0.0, 1.0)  # 50 mm at the elbow, 30 mm at the wrist
+    radial = v[fore] - e - along[:, None] * a
+    v[fore] = e + along[:, None] * a + radius[:, None] * radial / np.linalg.norm(radial, axis=1, keepdims=True)
+    g = measure(v, names=["forearm_girth"])["forearm_girth"]
+    widest = 2 * math.pi * (50.0 - 20.0 * FOREARM_LEVELS[0])
+    assert 0.97 * widest <= g <= widest * (1 + 1e-6)
+
+
+def test_forearm_girth_measures_the_right_forearm_below_the_elbow(template):
+    from bodyatlas.body.landmarks import bone_weight
+
+    v = template.vertices
+    m = measure(v, names=["forearm_girth", "wrist_girth"])
+    # on the template: thicker than the wrist, within adult ranges (ANSUR II: 217-402 mm)
+    assert 180 < m["forearm_girth"] < 320 and m["forearm_girth"] > 1.3 * m["wrist_girth"]
+    other = v.copy()
+    left_arm = (template.component_labels == 0) & (bone_weight(template, ("lowerarm", "wrist", "finger"), "L") > 0.5)
+    other[left_arm] *= [1.0, 1.3, 1.3]  # a thicker left forearm changes nothing
+    assert measure(other, names=["forearm_girth"])["forearm_girth"] == pytest.approx(m["forearm_girth"], abs=1e-9)
+    thick = v.copy()
+    right_fore = (template.component_labels == 0) & (bone_weight(template, ("lowerarm",), "R") > 0.5)
+    centre = thick[right_fore].mean(0)
+    thick[right_fore] = centre + 1.2 * (thick[right_fore] - centre)  # 20 % larger right forearm
+    assert measure(thick, names=["forearm_girth"])["forearm_girth"] > 1.1 * m["forearm_girth"]

@@ -239,7 +239,7 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
 
 # ---------------------------------------------------------------- optional limb girths (issue 11)
 
-LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth")
+LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth", "forearm_girth")
 
 
 def test_tables_read_the_optional_limb_girths(ansur_dir):
@@ -255,6 +255,7 @@ def test_tables_read_the_optional_limb_girths(ansur_dir):
     assert t.values["calf_girth"][:5].tolist() == [float(r["calfcircumference"]) for r in raw]
     assert t.values["lower_thigh_girth"][:5].tolist() == [float(r["lowerthighcircumference"]) for r in raw]
     assert t.values["wrist_girth"][:5].tolist() == [float(r["wristcircumference"]) for r in raw]
+    assert t.values["forearm_girth"][:5].tolist() == [float(r["forearmcircumferenceflexed"]) for r in raw]
     assert not set(LIMBS) & set(read_population_table(path, measurements=CANONICAL_MEASUREMENTS).values)
 
     head = "id,gender,unit,stature,chest_girth,waist_girth,hip_girth,thigh_girth,calf_girth\n"
@@ -335,6 +336,8 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
     lcs = res.params[0]["local_changes"]
     assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs
     assert "measure-wrist-circ-incr" in lcs
+    for change in ("fat", "muscle"):  # the forearm's changes, tied left = right
+        assert lcs[f"l-lowerarm-{change}-incr"] == lcs[f"r-lowerarm-{change}-incr"]
     # the tied thigh width sets both legs alike, and the parameters (Anny's names) rebuild the body
     assert lcs["l-upperleg-scale-horiz-incr"] == lcs["r-upperleg-scale-horiz-incr"]
     from bodyatlas.body.model import rest_vertices
@@ -358,6 +361,21 @@ def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, li
     assert all(p["local_changes"]["measure-wrist-circ-incr"] != 0.0 for p in limb_synthesized.params)
 
 
+def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized, limb_sample, ansur_dir):
+    """Without the target the forearms come out 15-20 % thinner than ANSUR's forearm circumference of the
+    same people (ANSUR's is taken with the fist clenched, ours relaxed, but the gap is far larger); with it every
+    forearm is within the 15 mm tolerance, most within 1 mm."""
+    from bodyatlas.body.measurements import measure
+
+    forearm, _ = _ansur_rows(ansur_dir, 14, 7, ["forearm_girth"])  # the people of `synthesized`
+    free = np.array([measure(v, names=["forearm_girth"])["forearm_girth"] for v in synthesized.vertices])
+    assert np.mean(free / forearm["forearm_girth"]) < 0.88
+    targets, _ = limb_sample
+    err = np.abs(limb_synthesized.achieved["forearm_girth"] - targets["forearm_girth"])
+    assert err.max() <= 15.0 and np.median(err) <= 1.0, err  # the optional targets' tolerance; most are exact
+    assert all(p["local_changes"]["l-lowerarm-fat-incr"] != 0.0 for p in limb_synthesized.params)
+
+
 def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     """Ten targets: the same 17 local changes as before; a NaN limb target: that body is fitted as without it."""
     from bodyatlas.body.synthesis import LOCAL_CHANGES, synthesize
@@ -377,6 +395,7 @@ def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     assert abs(res.achieved["thigh_girth"][1] - targets["thigh_girth"][7]) <= 15.0
     assert abs(res.achieved["lower_thigh_girth"][1] - targets["lower_thigh_girth"][7]) <= 15.0
     assert abs(res.achieved["wrist_girth"][1] - targets["wrist_girth"][7]) <= 15.0
+    assert abs(res.achieved["forearm_girth"][1] - targets["forearm_girth"][7]) <= 15.0
 
 
 def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
@@ -387,8 +406,8 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     lines = ["id,gender,unit," + ",".join(names)]
     for i in (0, 6):
         lines.append(f"p{i},{genders[i]},mm," + ",".join(f"{targets[m][i]:.1f}" for m in names))
-    assert names[-1] == "wrist_girth"
-    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no wrist girth
+    assert names[-1] == "forearm_girth"
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no forearm girth
     src = tmp_path / "people.csv"
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
@@ -397,5 +416,7 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     assert set(first["target"]) == set(first["achieved"]) == set(names)
     assert abs(first["achieved"]["thigh_girth"] - first["target"]["thigh_girth"]) <= 15.0
     assert abs(first["achieved"]["wrist_girth"] - first["target"]["wrist_girth"]) <= 15.0
-    assert "wrist_girth" not in second["target"] and "wrist_girth" not in second["achieved"]
+    assert abs(first["achieved"]["forearm_girth"] - first["target"]["forearm_girth"]) <= 15.0
+    assert "forearm_girth" not in second["target"] and "forearm_girth" not in second["achieved"]
+    assert "wrist_girth" in second["target"]
     assert "thigh_girth" in second["target"] and "lower_thigh_girth" in second["target"]

@@ -48,13 +48,18 @@ Planes (o = origin, n = normal):
   Anny's own forearm axis on synthesised bodies (a 5 deg tilt lengthens a round section by
   0.2 %). On the template: 142 mm; 10 mm up the forearm the girth is 3-8 mm smaller (the wrist
   joint's bulge).
+* forearm_girth (optional): the largest of the right forearm's sections perpendicular to the same
+  axis through the points 10 %, 15 %, ..., 50 % of the way from the elbow's to the wrist's joint
+  centre (ANSUR II forearm circumference, "maximum circumference of the forearm"; the range keeps
+  the elbow's bulge out). ANSUR takes it with the fist clenched, ours is the relaxed arm, so it
+  measures slightly less than ANSUR's on the same forearm (reports/inertia.md).
 
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's
 vertices (trunk vertices with x < 0 on the template: below the crotch the plane cuts
-only the legs, and the hands, arm vertices, are already dropped); the wrist girth keeps only
-the right forearm's and wrist's vertices (skin weight mostly on `lowerarm*.R` / `wrist.R`) within
-100 mm of the stylion on the template (one closed loop on every body checked). Lengths:
+only the legs, and the hands, arm vertices, are already dropped); the wrist and forearm girths keep only
+the right forearm's and wrist's vertices (skin weight mostly on `lowerarm*.R` / `wrist.R`) (the wrist's: within
+100 mm of the stylion on the template; one closed loop on every body checked). Lengths:
 
 * stature: top of the body's bounding box minus its bottom (vertex to sole), Z up;
 * inseam: crotch height, the crotch landmark's height above the sole;
@@ -87,7 +92,7 @@ from scipy.spatial import ConvexHull
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASUREMENTS
 
 LEG_GIRTHS = ("thigh_girth", "calf_girth", "lower_thigh_girth")
-ARM_GIRTHS = ("wrist_girth",)
+ARM_GIRTHS = ("wrist_girth", "forearm_girth")
 LIMB_GIRTHS = LEG_GIRTHS + ARM_GIRTHS
 GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth") + LIMB_GIRTHS
 PATH_SAMPLING_MM = 20.0
@@ -97,6 +102,7 @@ LEG_SIDE = "right"  # ANSUR II measures the right leg
 ARM_SIDE = "right"  # and the right arm
 ARM_JOINTS = {"elbow": "lowerarm01", "wrist": "wrist"}  # the forearm's ends: Anny bones (+ ".L"/".R")
 WRIST_CANDIDATE_RADIUS_MM = 100.0  # wrist section edges: within this of the stylion on the template
+FOREARM_LEVELS = tuple(np.round(np.arange(0.10, 0.501, 0.05), 2))  # fractions of the way elbow -> wrist
 CALF_RANGE = (0.15, 0.6)  # calf levels: fractions of the way from the knee joint down to the ankle joint
 CALF_LEVEL_SPACING_MM = 10.0
 
@@ -212,6 +218,7 @@ def definitions():
     stylion = t.vertices[LANDMARKS[f"{ARM_SIDE}_stylion"]]
     near_wrist = np.linalg.norm(t.vertices - stylion, axis=1) < WRIST_CANDIDATE_RADIUS_MM
     section_edges["wrist_girth"] = forearm_edges[near_wrist[forearm_edges].all(axis=1)]
+    section_edges["forearm_girth"] = forearm_edges
     for g in ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + LEG_GIRTHS:
         e = neck_edges if g == "neck_girth" else leg_edges if g in LEG_GIRTHS else trunk_edges
         o, nrm = planes[g]
@@ -257,6 +264,14 @@ def forearm_axis(vertices: np.ndarray) -> np.ndarray:
     """Unit vector from the measured arm's elbow centre to its wrist centre."""
     a = arm_joint(vertices, "wrist") - arm_joint(vertices, "elbow")
     return a / np.linalg.norm(a)
+
+
+def forearm_levels(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((k, 3) origins, (3,) unit normal) of the forearm girth's candidate planes: perpendicular to the
+    forearm's axis through the points `FOREARM_LEVELS` of the way from the elbow's to the wrist's centre."""
+    elbow, wrist = arm_joint(vertices, "elbow"), arm_joint(vertices, "wrist")
+    axis = (wrist - elbow) / np.linalg.norm(wrist - elbow)
+    return elbow + np.asarray(FOREARM_LEVELS)[:, None] * (wrist - elbow), axis
 
 
 def calf_back_profile(template, leg: np.ndarray) -> np.ndarray:
@@ -323,6 +338,7 @@ def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict
         "calf_girth": (v[calf[len(calf) // 2]], up),  # one of the levels tried
         "lower_thigh_girth": (v[lm[f"{LEG_SIDE}_suprapatella"]], up),
         "wrist_girth": (v[lm[f"{ARM_SIDE}_stylion"]], forearm_axis(v)),
+        "forearm_girth": (forearm_levels(v)[0][len(FOREARM_LEVELS) // 2], forearm_axis(v)),  # one of the levels tried
     }
 
 
@@ -331,7 +347,7 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
 
     `faces` is accepted for symmetry with mesh APIs but the template's connectivity is
     used (the body must be in template topology). `names` restricts the output, or asks for
-    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh and wrist girth),
+    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh, wrist and forearm girth),
     which are only measured when named.
     """
     v = np.asarray(vertices, dtype=float)
@@ -369,6 +385,9 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
             out[n] = min(girth_at_plane(v, d["section_edges"][n], v[i], normal) for i in d["neck_levels"])
         elif n == "calf_girth":
             out[n] = max(girth_at_plane(v, d["section_edges"][n], v[i], planes[n][1]) for i in d["calf_levels"])
+        elif n == "forearm_girth":
+            origins, axis = forearm_levels(v)
+            out[n] = max(girth_at_plane(v, d["section_edges"][n], o, axis) for o in origins)
         else:
             out[n] = girth_at_plane(v, d["section_edges"][n], *planes[n])
     return out

@@ -20,6 +20,7 @@ OPTIONAL_MEASUREMENTS = (
     "calf_girth",  # right calf, largest horizontal girth
     "lower_thigh_girth",  # right thigh, horizontal, just above the knee (suprapatella)
     "wrist_girth",  # right wrist, perpendicular to the forearm, at the stylion
+    "forearm_girth",  # right forearm, largest girth perpendicular to it
 )
 MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
 
@@ -38,6 +39,7 @@ ANSUR_COLUMNS = {
     "calf_girth": "calfcircumference",
     "lower_thigh_girth": "lowerthighcircumference",
     "wrist_girth": "wristcircumference",
+    "forearm_girth": "forearmcircumferenceflexed",  # fist clenched; ours is relaxed (reports/inertia.md)
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -57,4 +59,5 @@ PLAUSIBLE_RANGE_MM = {
     "calf_girth": (200.0, 700.0),  # ANSUR II: 266-523 mm
     "lower_thigh_girth": (200.0, 850.0),  # ANSUR II: 290-600 mm
     "wrist_girth": (100.0, 300.0),  # ANSUR II training split: 134-216 mm
+    "forearm_girth": (150.0, 500.0),  # ANSUR II training split: 217-402 mm
 }

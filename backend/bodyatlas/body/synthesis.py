@@ -19,10 +19,11 @@ safeguard for meshes where they could differ. A body succeeds when every target 
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
 
 Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth, lower_thigh_girth,
-wrist_girth) are fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's
+wrist_girth, forearm_girth) are fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's
 girth change and both thighs' width, tied left = right; the lower thigh's is Anny's knee girth, since
 Anny's thigh girth change also widens the thigh just above the knee; the wrist's is Anny's wrist
-girth change, one control for both wrists); a
+girth change, one control for both wrists; the forearm's are Anny's forearm fat and muscle changes,
+each tied left = right); a
 body without one (NaN, or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
@@ -35,8 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, LEG_GIRTHS, LEG_SIDE, SLEEVE_POSTURE_ALLOWANCE_MM,
-                                         definitions, measure)
+from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, LEG_GIRTHS, LEG_SIDE,
+                                         SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure)
 from bodyatlas.body.model import quiet_warp
 from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
 from bodyatlas.body.template import M_TO_MM, anny_model, load_template
@@ -51,7 +52,9 @@ LOCAL_CHANGES = (
     "torso-scale-depth-incr", "neck-scale-depth-incr",
 )
 # Parameters that set an Anny local change on both sides to one value (the legs stay alike).
-TIED_LOCAL_CHANGES = {"upperlegs-scale-horiz-incr": ("l-upperleg-scale-horiz-incr", "r-upperleg-scale-horiz-incr")}
+TIED_LOCAL_CHANGES = {"upperlegs-scale-horiz-incr": ("l-upperleg-scale-horiz-incr", "r-upperleg-scale-horiz-incr"),
+                      "lowerarms-fat-incr": ("l-lowerarm-fat-incr", "r-lowerarm-fat-incr"),
+                      "lowerarms-muscle-incr": ("l-lowerarm-muscle-incr", "r-lowerarm-muscle-incr")}
 # Local changes only a body with the optional target may use (they stay 0 for the others). The thigh
 # has two: Anny's measure-thigh-circ-incr adds at most 55 mm of girth, and it saturated for over 40 %
 # of ANSUR II's people.
@@ -59,7 +62,11 @@ TARGET_LOCAL_CHANGES = {"thigh_girth": ("measure-thigh-circ-incr", "upperlegs-sc
                         "calf_girth": ("measure-calf-circ-incr",),
                         "lower_thigh_girth": ("measure-knee-circ-incr",),
                         # one Anny change sets both wrists (the distal 15 % of the forearm)
-                        "wrist_girth": ("measure-wrist-circ-incr",)}
+                        "wrist_girth": ("measure-wrist-circ-incr",),
+                        # fat thickens the whole forearm (its mass grows about as a uniform section's would),
+                        # muscle the belly below the elbow; fat alone adds at most 58 mm of girth, short
+                        # of what half of ANSUR II's men need
+                        "forearm_girth": ("lowerarms-fat-incr", "lowerarms-muscle-incr")}
 ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(c for cs in TARGET_LOCAL_CHANGES.values() for c in cs)
 
 
@@ -304,17 +311,25 @@ def proxy_measure(torch, vs, names):
                 levels = [(vs[:, lm[f"{LEG_SIDE}_gluteal_furrow"]], up.expand(len(vs), 3))]
             elif name == "lower_thigh_girth":
                 levels = [(vs[:, lm[f"{LEG_SIDE}_suprapatella"]], up.expand(len(vs), 3))]
-            elif name == "wrist_girth":
-                # perpendicular to the forearm (elbow -> wrist joint estimates) through the stylion; the
-                # plane is not perpendicular to x, so its in-plane axes are x made orthogonal to n and n x that
+            elif name in ARM_GIRTHS:
+                # perpendicular to the forearm (elbow -> wrist joint estimates); the plane is not
+                # perpendicular to x, so its in-plane axes are x made orthogonal to n and n x that
                 ends = {k: torch.as_tensor(c, dtype=vs.dtype) + torch.as_tensor(w, dtype=vs.dtype) @ vs[:, i]
                         for k, (i, w, c) in p["arm_joints"].items()}
                 axis = ends["wrist"] - ends["elbow"]
                 axis = axis / axis.norm(dim=-1, keepdim=True)
                 u1 = lateral - (axis @ lateral)[:, None] * axis
                 u1 = u1 / u1.norm(dim=-1, keepdim=True)
-                out[name] = _hull_perimeter(torch, *_section_points(torch, vs, e, vs[:, lm[f"{ARM_SIDE}_stylion"]],
-                                                                     axis, u1))
+                if name == "wrist_girth":  # through the stylion
+                    origin = vs[:, lm[f"{ARM_SIDE}_stylion"]]
+                else:  # forearm_girth: the largest section of the levels, picked as the calf's below
+                    levels = torch.as_tensor(FOREARM_LEVELS, dtype=vs.dtype)
+                    with torch.no_grad():
+                        g = torch.stack([_support_perimeter(torch, *_section_points(
+                            torch, vs, e, ends["elbow"] + f * (ends["wrist"] - ends["elbow"]), axis, u1))
+                            for f in levels], 1)
+                    origin = ends["elbow"] + levels[g.argmax(1)][:, None] * (ends["wrist"] - ends["elbow"])
+                out[name] = _hull_perimeter(torch, *_section_points(torch, vs, e, origin, axis, u1))
                 continue
             elif name == "calf_girth":
                 # the largest section of the calf levels: found without a graph (Cauchy's formula, not
@@ -394,8 +409,8 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     achieved and per-body success (every target within `TOLERANCE_MM`). `progress` is
     called with the number of bodies finished.
 
-    Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth`, `lower_thigh_girth` and
-    `wrist_girth`; an optional
+    Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth`, `lower_thigh_girth`,
+    `wrist_girth` and `forearm_girth`; an optional
     target may be NaN for a body that has no such value (that body is fitted without it and
     its achieved value is still measured).
     """
