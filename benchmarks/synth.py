@@ -5,8 +5,7 @@
 Fits `--per-gender` random rows of each ANSUR II training file (1,000 bodies by default) to
 the ten canonical measurements, or with `--limb-girths` also to the optional limb girths
 (`names.OPTIONAL_MEASUREMENTS`: ANSUR II `thighcircumference`, `calfcircumference`,
-`lowerthighcircumference`, `wristcircumference`, `forearmcircumferenceflexed`; `--optional` picks
-some of them),
+`lowerthighcircumference`, `wristcircumference`; `--optional` picks some of them),
 timed after a warm-up (imports, Anny's model, the proxies), and prints per gender and
 measurement the error distribution |achieved - target| (median, 90th percentile, max),
 the share within the issue's tolerances, and the time beside the 5-minute budget. Side by
@@ -37,7 +36,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="also write the figures here")
     ap.add_argument("--limb-girths", action="store_true",
-                    help="also target the optional limb girths (thigh, calf, lower thigh, wrist, forearm) read from the table")
+                    help="also target the optional limb girths (thigh, calf, lower thigh, wrist) read from the table")
     ap.add_argument("--optional", default=None,
                     help="comma-separated optional targets instead of all of them (implies --limb-girths)")
     args = ap.parse_args()
@@ -57,8 +56,7 @@ def main() -> int:
     load_start = os.getloadavg()
     t0 = time.time()
     typical = dict(zip(CANONICAL_MEASUREMENTS, [1750, 1000, 900, 1000, 390, 430, 890, 590, 840, 410]))
-    typical.update(thigh_girth=620, calf_girth=390, lower_thigh_girth=420, wrist_girth=175, forearm_girth=300,
-                   knee_joint_height=480)
+    typical.update(thigh_girth=620, calf_girth=390, lower_thigh_girth=420, wrist_girth=175)
     warm = {m: np.array([float(typical[m])]) for m in names}
     synthesize(warm, ["male"], steps=1, rounds=1)
     warmup = time.time() - t0

@@ -239,7 +239,7 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
 
 # ---------------------------------------------------------------- optional limb girths (issue 11)
 
-LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth", "forearm_girth", "knee_joint_height")
+LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth", "forearm_girth")
 
 
 def test_tables_read_the_optional_limb_girths(ansur_dir):
@@ -256,7 +256,6 @@ def test_tables_read_the_optional_limb_girths(ansur_dir):
     assert t.values["lower_thigh_girth"][:5].tolist() == [float(r["lowerthighcircumference"]) for r in raw]
     assert t.values["wrist_girth"][:5].tolist() == [float(r["wristcircumference"]) for r in raw]
     assert t.values["forearm_girth"][:5].tolist() == [float(r["forearmcircumferenceflexed"]) for r in raw]
-    assert t.values["knee_joint_height"][:5].tolist() == [float(r["lateralfemoralepicondyleheight"]) for r in raw]
     assert not set(LIMBS) & set(read_population_table(path, measurements=CANONICAL_MEASUREMENTS).values)
 
     head = "id,gender,unit,stature,chest_girth,waist_girth,hip_girth,thigh_girth,calf_girth\n"
@@ -349,7 +348,7 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
 
 def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, limb_sample, ansur_dir):
     """Ten targets only, the men's wrists come out ~2 cm thinner than ANSUR's wrist circumference of the
-    same people; with the wrist target the wrists are within 15 mm (most within 1 mm) and the rest still fits."""
+    same people; with the wrist target every wrist is within 15 mm (5 mm here) and the rest still fits."""
     from bodyatlas.body.measurements import measure
 
     wrist, genders = _ansur_rows(ansur_dir, 14, 7, ["wrist_girth"])  # the people of `synthesized`
@@ -357,9 +356,8 @@ def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, li
     men = np.array(genders) == "male"
     assert np.mean(free[men] - wrist["wrist_girth"][men]) < -10.0  # the men's arms are thin without it
     targets, _ = limb_sample
-    err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
-    # most are exact; one short, heavy man (5 of his 16 targets off by 8-24 mm) is the fit's hard case
-    assert np.median(err) <= 1.0 and np.sum(err > 15.0) <= 1, err
+    err = limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"]
+    assert np.abs(err).max() <= 5.0, err
     assert all(p["local_changes"]["measure-wrist-circ-incr"] != 0.0 for p in limb_synthesized.params)
 
 
@@ -376,25 +374,6 @@ def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized
     err = np.abs(limb_synthesized.achieved["forearm_girth"] - targets["forearm_girth"])
     assert err.max() <= 15.0 and np.median(err) <= 1.0, err  # the optional targets' tolerance; most are exact
     assert all(p["local_changes"]["l-lowerarm-fat-incr"] != 0.0 for p in limb_synthesized.params)
-
-
-def test_knee_target_lowers_the_high_knees(synthesized, limb_synthesized, limb_sample, ansur_dir):
-    """Held by stature and inseam only, the body's knee joint centre sits 20+ mm above ANSUR's lateral femoral
-    epicondyle height of the same people; with the target it is within the 15 mm tolerance (most within
-    1 mm), and it is Anny's own knee (the bone head the inertia's knee plane goes through) that moved."""
-    from bodyatlas.body.measurements import measure
-    from bodyatlas.body.template import load_template
-
-    knee, _ = _ansur_rows(ansur_dir, 14, 7, ["knee_joint_height"])  # the people of `synthesized`
-    free = np.array([measure(v, names=["knee_joint_height"])["knee_joint_height"] for v in synthesized.vertices])
-    assert np.mean(free - knee["knee_joint_height"]) > 20.0
-    targets, _ = limb_sample
-    res = limb_synthesized
-    err = np.abs(res.achieved["knee_joint_height"] - targets["knee_joint_height"])
-    assert err.max() <= 15.0 and np.median(err) <= 1.0, err
-    bone = load_template().bone_labels.index("lowerleg01.R")
-    anny = res.bone_heads[:, bone, 2] - res.vertices[:, :, 2].min(axis=1)
-    assert np.abs(anny - res.achieved["knee_joint_height"]).max() < 3.0
 
 
 def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
@@ -417,7 +396,6 @@ def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     assert abs(res.achieved["lower_thigh_girth"][1] - targets["lower_thigh_girth"][7]) <= 15.0
     assert abs(res.achieved["wrist_girth"][1] - targets["wrist_girth"][7]) <= 15.0
     assert abs(res.achieved["forearm_girth"][1] - targets["forearm_girth"][7]) <= 15.0
-    assert abs(res.achieved["knee_joint_height"][1] - targets["knee_joint_height"][7]) <= 15.0
 
 
 def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
@@ -428,8 +406,8 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     lines = ["id,gender,unit," + ",".join(names)]
     for i in (0, 6):
         lines.append(f"p{i},{genders[i]},mm," + ",".join(f"{targets[m][i]:.1f}" for m in names))
-    assert names[-1] == "knee_joint_height"
-    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no knee height
+    assert names[-1] == "forearm_girth"
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no forearm girth
     src = tmp_path / "people.csv"
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
@@ -439,7 +417,6 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     assert abs(first["achieved"]["thigh_girth"] - first["target"]["thigh_girth"]) <= 15.0
     assert abs(first["achieved"]["wrist_girth"] - first["target"]["wrist_girth"]) <= 15.0
     assert abs(first["achieved"]["forearm_girth"] - first["target"]["forearm_girth"]) <= 15.0
-    assert abs(first["achieved"]["knee_joint_height"] - first["target"]["knee_joint_height"]) <= 15.0
-    assert "knee_joint_height" not in second["target"] and "knee_joint_height" not in second["achieved"]
-    assert "forearm_girth" in second["target"] and "wrist_girth" in second["target"]
+    assert "forearm_girth" not in second["target"] and "forearm_girth" not in second["achieved"]
+    assert "wrist_girth" in second["target"]
     assert "thigh_girth" in second["target"] and "lower_thigh_girth" in second["target"]

@@ -54,12 +54,6 @@ Planes (o = origin, n = normal):
   the elbow's bulge out). ANSUR takes it with the fist clenched, ours is the relaxed arm, so it
   measures slightly less than ANSUR's on the same forearm (reports/inertia.md).
 
-* knee_joint_height (optional): the right knee joint centre's height above the sole, compared
-  with ANSUR II's lateral femoral epicondyle height (the epicondyles lie on the knee's flexion
-  axis). The centre is `segments.joint_regressor`'s estimate of Anny's knee bone head from the
-  vertices (`regressed_joint`). Fitted, it puts the body's knee where the person's is (held by
-  stature and inseam only, Anny's sits 30-40 mm above ANSUR's epicondyles; reports/inertia.md).
-
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's
 vertices (trunk vertices with x < 0 on the template: below the crotch the plane cuts
@@ -106,8 +100,7 @@ SLEEVE_POSTURE_ALLOWANCE_MM = 45.0
 SLEEVE_SIDE = "right"
 LEG_SIDE = "right"  # ANSUR II measures the right leg
 ARM_SIDE = "right"  # and the right arm
-ARM_JOINTS = {"elbow": "lowerarm01", "wrist": "wrist"}
-KNEE_BONE = f"lowerleg01.{LEG_SIDE[0].upper()}"  # the knee joint centre is this Anny bone's head  # the forearm's ends: Anny bones (+ ".L"/".R")
+ARM_JOINTS = {"elbow": "lowerarm01", "wrist": "wrist"}  # the forearm's ends: Anny bones (+ ".L"/".R")
 WRIST_CANDIDATE_RADIUS_MM = 100.0  # wrist section edges: within this of the stylion on the template
 FOREARM_LEVELS = tuple(np.round(np.arange(0.10, 0.501, 0.05), 2))  # fractions of the way elbow -> wrist
 CALF_RANGE = (0.15, 0.6)  # calf levels: fractions of the way from the knee joint down to the ankle joint
@@ -273,17 +266,6 @@ def forearm_axis(vertices: np.ndarray) -> np.ndarray:
     return a / np.linalg.norm(a)
 
 
-@functools.lru_cache(maxsize=None)
-def regressed_joint(bone: str) -> tuple[np.ndarray, np.ndarray]:
-    """(vertex ids, weights summing to 1) of `segments.joint_regressor`'s row for `bone`: its joint
-    centre on a body is weights @ vertices[ids] (the row's weights sum to 1 - 1.5e-6; normalised, the
-    estimate is exactly translation-covariant)."""
-    from bodyatlas.body.segments import JOINT_BONES, joint_regressor
-
-    row = joint_regressor()[JOINT_BONES.index(bone)]
-    return row.indices.copy(), row.data / row.data.sum()
-
-
 def forearm_levels(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """((k, 3) origins, (3,) unit normal) of the forearm girth's candidate planes: perpendicular to the
     forearm's axis through the points `FOREARM_LEVELS` of the way from the elbow's to the wrist's centre."""
@@ -365,8 +347,7 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
 
     `faces` is accepted for symmetry with mesh APIs but the template's connectivity is
     used (the body must be in template topology). `names` restricts the output, or asks for
-    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh, wrist and forearm girth,
-    knee joint height),
+    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh, wrist and forearm girth),
     which are only measured when named.
     """
     v = np.asarray(vertices, dtype=float)
@@ -392,9 +373,6 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
             out[n] = float(zb.max() - zb.min())
         elif n == "inseam":
             out[n] = float(v[lm["crotch"], 2] - zb.min())
-        elif n == "knee_joint_height":
-            ids, w = regressed_joint(KNEE_BONE)
-            out[n] = float(w @ v[ids, 2] - zb.min())
         elif n == "shoulder_breadth":
             out[n] = float(np.linalg.norm(v[lm["left_acromion"]] - v[lm["right_acromion"]]))
         elif n == "neck_base_girth":

@@ -21,7 +21,6 @@ OPTIONAL_MEASUREMENTS = (
     "lower_thigh_girth",  # right thigh, horizontal, just above the knee (suprapatella)
     "wrist_girth",  # right wrist, perpendicular to the forearm, at the stylion
     "forearm_girth",  # right forearm, largest girth perpendicular to it
-    "knee_joint_height",  # right lateral femoral epicondyle (the knee's flexion axis) above the sole
 )
 MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
 
@@ -41,7 +40,6 @@ ANSUR_COLUMNS = {
     "lower_thigh_girth": "lowerthighcircumference",
     "wrist_girth": "wristcircumference",
     "forearm_girth": "forearmcircumferenceflexed",  # fist clenched; ours is relaxed (reports/inertia.md)
-    "knee_joint_height": "lateralfemoralepicondyleheight",
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -62,5 +60,4 @@ PLAUSIBLE_RANGE_MM = {
     "lower_thigh_girth": (200.0, 850.0),  # ANSUR II: 290-600 mm
     "wrist_girth": (100.0, 300.0),  # ANSUR II training split: 134-216 mm
     "forearm_girth": (150.0, 500.0),  # ANSUR II training split: 217-402 mm
-    "knee_joint_height": (250.0, 800.0),  # ANSUR II training split: 369-594 mm
 }

@@ -19,12 +19,11 @@ safeguard for meshes where they could differ. A body succeeds when every target 
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
 
 Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth, lower_thigh_girth,
-wrist_girth, forearm_girth, knee_joint_height) are fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's
+wrist_girth, forearm_girth) are fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's
 girth change and both thighs' width, tied left = right; the lower thigh's is Anny's knee girth, since
 Anny's thigh girth change also widens the thigh just above the knee; the wrist's is Anny's wrist
 girth change, one control for both wrists; the forearm's are Anny's forearm fat and muscle changes,
-each tied left = right; the knee's height needs none: the thigh's and shank's length changes are
-fitted anyway); a
+each tied left = right); a
 body without one (NaN, or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
@@ -37,8 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, KNEE_BONE, LEG_GIRTHS, LEG_SIDE,
-                                         SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure, regressed_joint)
+from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, LEG_GIRTHS, LEG_SIDE,
+                                         SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure)
 from bodyatlas.body.model import quiet_warp
 from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
 from bodyatlas.body.template import M_TO_MM, anny_model, load_template
@@ -221,8 +220,6 @@ def _proxy_definition(legs: bool = False, arms: bool = False):
         ARM_GIRTHS if arms else ())
     girth_edges = {g: d["section_edges"][g] for g in girths}
     ids = set(top) | set(bottom) | set(lm.values()) | set(d["neck_levels"]) | (set(d["calf_levels"]) if legs else set())
-    knee_ids, knee_w = regressed_joint(KNEE_BONE) if legs else (np.zeros(0, dtype=int), np.zeros(0))
-    ids |= set(knee_ids)
     joints = d["arm_joints"] if arms else {}
     for j_ids, _, _ in joints.values():
         ids |= set(j_ids)
@@ -242,7 +239,6 @@ def _proxy_definition(legs: bool = False, arms: bool = False):
         "calf_levels": pos[d["calf_levels"]] if legs else None,
         # joint = head + w . (v[ids] - template[ids]): the subset indices, weights and w . template[ids]
         "arm_joints": {k: (pos[j], w, head - w @ v[j]) for k, (j, w, head) in joints.items()},
-        "knee": (pos[knee_ids], knee_w),
     }
 
 
@@ -292,8 +288,6 @@ def proxy_measure(torch, vs, names):
             out[name] = z[:, p["top"]].amax(1) - floor
         elif name == "inseam":
             out[name] = z[:, lm["crotch"]] - floor
-        elif name == "knee_joint_height":
-            out[name] = z[:, p["knee"][0]] @ torch.as_tensor(p["knee"][1], dtype=vs.dtype) - floor
         elif name == "shoulder_breadth":
             out[name] = (vs[:, lm["left_acromion"]] - vs[:, lm["right_acromion"]]).norm(dim=-1)
         elif name == "neck_base_girth":
@@ -416,7 +410,7 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     called with the number of bodies finished.
 
     Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth`, `lower_thigh_girth`,
-    `wrist_girth`, `forearm_girth` and `knee_joint_height`; an optional
+    `wrist_girth` and `forearm_girth`; an optional
     target may be NaN for a body that has no such value (that body is fitted without it and
     its achieved value is still measured).
     """
@@ -555,8 +549,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
 
 def _limbs(names) -> tuple[bool, bool]:
-    """(legs, arms): whether `names` has a leg girth or the knee's height, an arm girth (the proxy subset they need)."""
-    return any(m in LEG_GIRTHS + ("knee_joint_height",) for m in names), any(m in ARM_GIRTHS for m in names)
+    """(legs, arms): whether `names` has a leg girth, an arm girth (the proxy subset they need)."""
+    return any(m in LEG_GIRTHS for m in names), any(m in ARM_GIRTHS for m in names)
 
 
 @functools.lru_cache(maxsize=4)
