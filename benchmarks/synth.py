@@ -56,7 +56,8 @@ def main() -> int:
     load_start = os.getloadavg()
     t0 = time.time()
     typical = dict(zip(CANONICAL_MEASUREMENTS, [1750, 1000, 900, 1000, 390, 430, 890, 590, 840, 410]))
-    typical.update(thigh_girth=620, calf_girth=390, lower_thigh_girth=420, wrist_girth=175, forearm_girth=300)
+    typical.update(thigh_girth=620, calf_girth=390, lower_thigh_girth=420, wrist_girth=175, forearm_girth=300,
+                   foot_length=265, hand_length=190)
     warm = {m: np.array([float(typical[m])]) for m in names}
     synthesize(warm, ["male"], steps=1, rounds=1)
     warmup = time.time() - t0

@@ -294,3 +294,32 @@ def test_forearm_girth_measures_the_right_forearm_below_the_elbow(template):
     centre = thick[right_fore].mean(0)
     thick[right_fore] = centre + 1.2 * (thick[right_fore] - centre)  # 20 % larger right forearm
     assert measure(thick, names=["forearm_girth"])["forearm_girth"] > 1.1 * m["forearm_girth"]
+
+
+# ---------------------------------------------------------------- optional foot and hand length
+
+def test_foot_length_is_the_right_foot_heel_to_toe(template):
+    from bodyatlas.body.landmarks import LANDMARKS, bone_weight
+    from bodyatlas.body.measurements import definitions
+
+    v = template.vertices
+    m = measure(v, names=["foot_length", "hand_length"])
+    # on the template: adult sizes (ANSUR II: foot 198-316, hand 145-235 mm), a little more than the
+    # foot's extent straight ahead (its axis turns 6.5 deg inwards)
+    right_foot = (template.component_labels == 0) & (bone_weight(template, ("foot", "toe"), "R") > 0.5)
+    assert 200 < m["foot_length"] < 300 and 150 < m["hand_length"] < 220
+    assert np.ptp(v[right_foot, 1]) <= m["foot_length"] <= np.ptp(v[right_foot, 1]) / math.cos(math.radians(8))
+    axis = definitions()["foot_axis"]
+    assert axis[2] == 0.0 and axis[1] < -0.99  # horizontal, pointing forwards (-Y)
+    # a right foot 10 % longer about its heel is 10 % longer; a longer left foot changes nothing
+    longer = v.copy()
+    heel = v[right_foot] @ axis
+    longer[right_foot] += 0.1 * (heel - heel.min())[:, None] * axis
+    assert measure(longer, names=["foot_length"])["foot_length"] == pytest.approx(1.1 * m["foot_length"], rel=1e-9)
+    left = v.copy()
+    left_foot = (template.component_labels == 0) & (bone_weight(template, ("foot", "toe"), "L") > 0.5)
+    left[left_foot, 1] *= 1.2
+    assert measure(left, names=["foot_length"])["foot_length"] == pytest.approx(m["foot_length"], abs=1e-9)
+    # the hand length is the stylion-dactylion distance
+    d = np.linalg.norm(v[LANDMARKS["right_stylion"]] - v[LANDMARKS["right_dactylion"]])
+    assert m["hand_length"] == pytest.approx(d, abs=1e-9)

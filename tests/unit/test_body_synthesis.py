@@ -239,7 +239,7 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
 
 # ---------------------------------------------------------------- optional limb girths (issue 11)
 
-LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth", "forearm_girth")
+LIMBS = ("thigh_girth", "calf_girth", "lower_thigh_girth", "wrist_girth", "forearm_girth", "foot_length", "hand_length")
 
 
 def test_tables_read_the_optional_limb_girths(ansur_dir):
@@ -256,6 +256,8 @@ def test_tables_read_the_optional_limb_girths(ansur_dir):
     assert t.values["lower_thigh_girth"][:5].tolist() == [float(r["lowerthighcircumference"]) for r in raw]
     assert t.values["wrist_girth"][:5].tolist() == [float(r["wristcircumference"]) for r in raw]
     assert t.values["forearm_girth"][:5].tolist() == [float(r["forearmcircumferenceflexed"]) for r in raw]
+    assert t.values["foot_length"][:5].tolist() == [float(r["footlength"]) for r in raw]
+    assert t.values["hand_length"][:5].tolist() == [float(r["handlength"]) for r in raw]
     assert not set(LIMBS) & set(read_population_table(path, measurements=CANONICAL_MEASUREMENTS).values)
 
     head = "id,gender,unit,stature,chest_girth,waist_girth,hip_girth,thigh_girth,calf_girth\n"
@@ -336,8 +338,8 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
     lcs = res.params[0]["local_changes"]
     assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs
     assert "measure-wrist-circ-incr" in lcs
-    for change in ("fat", "muscle"):  # the forearm's changes, tied left = right
-        assert lcs[f"l-lowerarm-{change}-incr"] == lcs[f"r-lowerarm-{change}-incr"]
+    for change in ("lowerarm-fat", "lowerarm-muscle", "foot-scale-depth", "hand-scale"):  # tied left = right
+        assert lcs[f"l-{change}-incr"] == lcs[f"r-{change}-incr"]
     # the tied thigh width sets both legs alike, and the parameters (Anny's names) rebuild the body
     assert lcs["l-upperleg-scale-horiz-incr"] == lcs["r-upperleg-scale-horiz-incr"]
     from bodyatlas.body.model import rest_vertices
@@ -377,6 +379,21 @@ def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized
     assert all(p["local_changes"]["l-lowerarm-fat-incr"] != 0.0 for p in limb_synthesized.params)
 
 
+def test_foot_and_hand_targets_pin_the_extremities(synthesized, limb_synthesized, limb_sample, ansur_dir):
+    """Without targets the feet and hands follow whatever the rest of the fit leaves them (the men's feet
+    come out long); with them every foot and hand is within 5 mm of ANSUR's foot and hand length."""
+    from bodyatlas.body.measurements import measure
+
+    ends, genders = _ansur_rows(ansur_dir, 14, 7, ["foot_length", "hand_length"])  # the people of `synthesized`
+    men = np.array(genders) == "male"
+    free = np.array([measure(v, names=["foot_length"])["foot_length"] for v in synthesized.vertices])
+    assert np.mean(free[men] - ends["foot_length"][men]) > 5.0
+    targets, _ = limb_sample
+    for m in ("foot_length", "hand_length"):
+        err = np.abs(limb_synthesized.achieved[m] - targets[m])
+        assert err.max() <= 5.0, (m, err)
+
+
 def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     """Ten targets: the same 17 local changes as before; a NaN limb target: that body is fitted as without it."""
     from bodyatlas.body.synthesis import LOCAL_CHANGES, synthesize
@@ -397,6 +414,7 @@ def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
     assert abs(res.achieved["lower_thigh_girth"][1] - targets["lower_thigh_girth"][7]) <= 15.0
     assert abs(res.achieved["wrist_girth"][1] - targets["wrist_girth"][7]) <= 15.0
     assert abs(res.achieved["forearm_girth"][1] - targets["forearm_girth"][7]) <= 15.0
+    assert abs(res.achieved["foot_length"][1] - targets["foot_length"][7]) <= 15.0
 
 
 def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
@@ -407,8 +425,8 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     lines = ["id,gender,unit," + ",".join(names)]
     for i in (0, 6):
         lines.append(f"p{i},{genders[i]},mm," + ",".join(f"{targets[m][i]:.1f}" for m in names))
-    assert names[-1] == "forearm_girth"
-    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no forearm girth
+    assert names[-1] == "hand_length"
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ","  # the second person has no hand length
     src = tmp_path / "people.csv"
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
@@ -418,6 +436,7 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     assert abs(first["achieved"]["thigh_girth"] - first["target"]["thigh_girth"]) <= 15.0
     assert abs(first["achieved"]["wrist_girth"] - first["target"]["wrist_girth"]) <= 15.0
     assert abs(first["achieved"]["forearm_girth"] - first["target"]["forearm_girth"]) <= 15.0
-    assert "forearm_girth" not in second["target"] and "forearm_girth" not in second["achieved"]
-    assert "wrist_girth" in second["target"]
+    assert abs(first["achieved"]["hand_length"] - first["target"]["hand_length"]) <= 15.0
+    assert "hand_length" not in second["target"] and "hand_length" not in second["achieved"]
+    assert "forearm_girth" in second["target"] and "foot_length" in second["target"]
     assert "thigh_girth" in second["target"] and "lower_thigh_girth" in second["target"]

@@ -54,6 +54,14 @@ Planes (o = origin, n = normal):
   the elbow's bulge out). ANSUR takes it with the fist clenched, ours is the relaxed arm, so it
   measures slightly less than ANSUR's on the same forearm (reports/inertia.md).
 
+* foot_length (optional): the right foot's extent along its long axis, heel to the tip of the
+  longest toe (ANSUR II foot length, standing); the axis is the template's horizontal direction
+  from its heel point (the foot's most posterior vertex) to its toe point (the most anterior),
+  6.5 deg inwards of straight ahead, and the extremes are taken among the foot's vertices within
+  `FOOT_END_CANDIDATE_MM` of either end on the template;
+* hand_length (optional): the straight distance from the right stylion to the right dactylion
+  (ANSUR II hand length runs from the wrist crease at the stylion to the middle finger's tip).
+
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's
 vertices (trunk vertices with x < 0 on the template: below the crotch the plane cuts
@@ -102,6 +110,7 @@ LEG_SIDE = "right"  # ANSUR II measures the right leg
 ARM_SIDE = "right"  # and the right arm
 ARM_JOINTS = {"elbow": "lowerarm01", "wrist": "wrist"}  # the forearm's ends: Anny bones (+ ".L"/".R")
 WRIST_CANDIDATE_RADIUS_MM = 100.0  # wrist section edges: within this of the stylion on the template
+FOOT_END_CANDIDATE_MM = 30.0  # foot length: candidate heel and toe vertices, this far from each end on the template
 FOREARM_LEVELS = tuple(np.round(np.arange(0.10, 0.501, 0.05), 2))  # fractions of the way elbow -> wrist
 CALF_RANGE = (0.15, 0.6)  # calf levels: fractions of the way from the knee joint down to the ankle joint
 CALF_LEVEL_SPACING_MM = 10.0
@@ -219,6 +228,7 @@ def definitions():
     near_wrist = np.linalg.norm(t.vertices - stylion, axis=1) < WRIST_CANDIDATE_RADIUS_MM
     section_edges["wrist_girth"] = forearm_edges[near_wrist[forearm_edges].all(axis=1)]
     section_edges["forearm_girth"] = forearm_edges
+    foot_axis, foot_ends = foot_definition(t, LEG_SIDE)
     for g in ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + LEG_GIRTHS:
         e = neck_edges if g == "neck_girth" else leg_edges if g in LEG_GIRTHS else trunk_edges
         o, nrm = planes[g]
@@ -228,6 +238,7 @@ def definitions():
     return {"trunk_edges": trunk_edges, "neck_edges": neck_edges, "leg_edges": leg_edges, "paths": paths,
             "neck_levels": neck_levels, "calf_levels": calf_levels, "section_edges": section_edges,
             "forearm_edges": forearm_edges, "arm_joints": arm_joint_weights(),
+            "foot_axis": foot_axis, "foot_ends": foot_ends,
             "body_vertices": np.flatnonzero(body), "landmarks": dict(LANDMARKS)}
 
 
@@ -264,6 +275,20 @@ def forearm_axis(vertices: np.ndarray) -> np.ndarray:
     """Unit vector from the measured arm's elbow centre to its wrist centre."""
     a = arm_joint(vertices, "wrist") - arm_joint(vertices, "elbow")
     return a / np.linalg.norm(a)
+
+
+def foot_definition(template, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """((3,) horizontal unit axis heel -> toe, vertex ids of the candidate heel and toe ends) of one foot."""
+    from bodyatlas.body.landmarks import bone_weight
+
+    v = template.vertices
+    foot = np.flatnonzero((template.component_labels == 0) & (bone_weight(template, ("foot", "toe"), side[0].upper()) > 0.5))
+    toe, heel = v[foot[np.argmin(v[foot, 1])]], v[foot[np.argmax(v[foot, 1])]]  # the face looks towards -Y
+    axis = np.array([toe[0] - heel[0], toe[1] - heel[1], 0.0])
+    axis /= np.linalg.norm(axis)
+    along = v[foot] @ axis
+    ends = (along > along.max() - FOOT_END_CANDIDATE_MM) | (along < along.min() + FOOT_END_CANDIDATE_MM)
+    return axis, foot[ends]
 
 
 def forearm_levels(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -347,7 +372,8 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
 
     `faces` is accepted for symmetry with mesh APIs but the template's connectivity is
     used (the body must be in template topology). `names` restricts the output, or asks for
-    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh, wrist and forearm girth),
+    optional measurements (`names.OPTIONAL_MEASUREMENTS`: thigh, calf, lower thigh, wrist and forearm girth,
+    foot and hand length),
     which are only measured when named.
     """
     v = np.asarray(vertices, dtype=float)
@@ -375,6 +401,11 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
             out[n] = float(v[lm["crotch"], 2] - zb.min())
         elif n == "shoulder_breadth":
             out[n] = float(np.linalg.norm(v[lm["left_acromion"]] - v[lm["right_acromion"]]))
+        elif n == "foot_length":
+            along = v[d["foot_ends"]] @ d["foot_axis"]
+            out[n] = float(along.max() - along.min())
+        elif n == "hand_length":
+            out[n] = float(np.linalg.norm(v[lm[f"{ARM_SIDE}_stylion"]] - v[lm[f"{ARM_SIDE}_dactylion"]]))
         elif n == "neck_base_girth":
             o, nb = planes[n]
             out[n] = convex_perimeter((v[d["paths"][n]] - o) @ plane_basis(nb).T)

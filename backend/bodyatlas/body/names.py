@@ -21,6 +21,8 @@ OPTIONAL_MEASUREMENTS = (
     "lower_thigh_girth",  # right thigh, horizontal, just above the knee (suprapatella)
     "wrist_girth",  # right wrist, perpendicular to the forearm, at the stylion
     "forearm_girth",  # right forearm, largest girth perpendicular to it
+    "foot_length",  # right foot, heel to the tip of the longest toe
+    "hand_length",  # right hand, stylion to the tip of the middle finger
 )
 MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
 
@@ -40,6 +42,8 @@ ANSUR_COLUMNS = {
     "lower_thigh_girth": "lowerthighcircumference",
     "wrist_girth": "wristcircumference",
     "forearm_girth": "forearmcircumferenceflexed",  # fist clenched; ours is relaxed (reports/inertia.md)
+    "foot_length": "footlength",
+    "hand_length": "handlength",
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -60,4 +64,6 @@ PLAUSIBLE_RANGE_MM = {
     "lower_thigh_girth": (200.0, 850.0),  # ANSUR II: 290-600 mm
     "wrist_girth": (100.0, 300.0),  # ANSUR II training split: 134-216 mm
     "forearm_girth": (150.0, 500.0),  # ANSUR II training split: 217-402 mm
+    "foot_length": (150.0, 400.0),  # ANSUR II training split: 198-316 mm
+    "hand_length": (120.0, 300.0),  # ANSUR II training split: 145-235 mm
 }

@@ -19,12 +19,13 @@ safeguard for meshes where they could differ. A body succeeds when every target 
 its tolerance (`TOLERANCE_MM`, 15 mm for the others).
 
 Optional targets (`names.OPTIONAL_MEASUREMENTS`: thigh_girth, calf_girth, lower_thigh_girth,
-wrist_girth, forearm_girth) are fitted when given, with their own local changes (`TARGET_LOCAL_CHANGES`: the thigh's
-girth change and both thighs' width, tied left = right; the lower thigh's is Anny's knee girth, since
-Anny's thigh girth change also widens the thigh just above the knee; the wrist's is Anny's wrist
-girth change, one control for both wrists; the forearm's are Anny's forearm fat and muscle changes,
-each tied left = right); a
-body without one (NaN, or the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
+wrist_girth, forearm_girth, foot_length, hand_length) are fitted when given, with their own local
+changes (`TARGET_LOCAL_CHANGES`): the thigh's girth change and both thighs' width, tied left =
+right; for the lower thigh Anny's knee girth, since Anny's thigh girth change also widens the
+thigh just above the knee; for the wrist Anny's wrist girth change, one control for both wrists;
+for the forearm Anny's forearm fat and muscle changes, for the foot its depth scale (the foot's
+length is along Y), for the hand its scale, each tied left = right. A body without one (NaN, or
+the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
 """
 
@@ -54,7 +55,9 @@ LOCAL_CHANGES = (
 # Parameters that set an Anny local change on both sides to one value (the legs stay alike).
 TIED_LOCAL_CHANGES = {"upperlegs-scale-horiz-incr": ("l-upperleg-scale-horiz-incr", "r-upperleg-scale-horiz-incr"),
                       "lowerarms-fat-incr": ("l-lowerarm-fat-incr", "r-lowerarm-fat-incr"),
-                      "lowerarms-muscle-incr": ("l-lowerarm-muscle-incr", "r-lowerarm-muscle-incr")}
+                      "lowerarms-muscle-incr": ("l-lowerarm-muscle-incr", "r-lowerarm-muscle-incr"),
+                      "feet-scale-depth-incr": ("l-foot-scale-depth-incr", "r-foot-scale-depth-incr"),
+                      "hands-scale-incr": ("l-hand-scale-incr", "r-hand-scale-incr")}
 # Local changes only a body with the optional target may use (they stay 0 for the others). The thigh
 # has two: Anny's measure-thigh-circ-incr adds at most 55 mm of girth, and it saturated for over 40 %
 # of ANSUR II's people.
@@ -66,7 +69,10 @@ TARGET_LOCAL_CHANGES = {"thigh_girth": ("measure-thigh-circ-incr", "upperlegs-sc
                         # fat thickens the whole forearm (its mass grows about as a uniform section's would),
                         # muscle the belly below the elbow; fat alone adds at most 58 mm of girth, short
                         # of what half of ANSUR II's men need
-                        "forearm_girth": ("lowerarms-fat-incr", "lowerarms-muscle-incr")}
+                        "forearm_girth": ("lowerarms-fat-incr", "lowerarms-muscle-incr"),
+                        # the foot's length is its depth (Anny's Y); the hand is scaled as a whole
+                        "foot_length": ("feet-scale-depth-incr",),
+                        "hand_length": ("hands-scale-incr",)}
 ALL_LOCAL_CHANGES = LOCAL_CHANGES + tuple(c for cs in TARGET_LOCAL_CHANGES.values() for c in cs)
 
 
@@ -220,6 +226,8 @@ def _proxy_definition(legs: bool = False, arms: bool = False):
         ARM_GIRTHS if arms else ())
     girth_edges = {g: d["section_edges"][g] for g in girths}
     ids = set(top) | set(bottom) | set(lm.values()) | set(d["neck_levels"]) | (set(d["calf_levels"]) if legs else set())
+    if legs:
+        ids |= set(d["foot_ends"])
     joints = d["arm_joints"] if arms else {}
     for j_ids, _, _ in joints.values():
         ids |= set(j_ids)
@@ -239,6 +247,7 @@ def _proxy_definition(legs: bool = False, arms: bool = False):
         "calf_levels": pos[d["calf_levels"]] if legs else None,
         # joint = head + w . (v[ids] - template[ids]): the subset indices, weights and w . template[ids]
         "arm_joints": {k: (pos[j], w, head - w @ v[j]) for k, (j, w, head) in joints.items()},
+        "foot_ends": pos[d["foot_ends"]] if legs else None, "foot_axis": d["foot_axis"],
     }
 
 
@@ -290,6 +299,11 @@ def proxy_measure(torch, vs, names):
             out[name] = z[:, lm["crotch"]] - floor
         elif name == "shoulder_breadth":
             out[name] = (vs[:, lm["left_acromion"]] - vs[:, lm["right_acromion"]]).norm(dim=-1)
+        elif name == "foot_length":
+            along = vs[:, p["foot_ends"]] @ torch.as_tensor(p["foot_axis"], dtype=vs.dtype)
+            out[name] = along.amax(1) - along.amin(1)
+        elif name == "hand_length":
+            out[name] = (vs[:, lm[f"{ARM_SIDE}_stylion"]] - vs[:, lm[f"{ARM_SIDE}_dactylion"]]).norm(dim=-1)
         elif name == "neck_base_girth":
             q = vs[:, p["paths"][name]] - 0.5 * (cerv + supra)[:, None]
             u2 = torch.cross(neck_n, lateral.expand_as(neck_n), dim=-1)
@@ -410,7 +424,7 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     called with the number of bodies finished.
 
     Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth`, `lower_thigh_girth`,
-    `wrist_girth` and `forearm_girth`; an optional
+    `wrist_girth`, `forearm_girth`, `foot_length` and `hand_length`; an optional
     target may be NaN for a body that has no such value (that body is fitted without it and
     its achieved value is still measured).
     """
@@ -549,8 +563,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
 
 def _limbs(names) -> tuple[bool, bool]:
-    """(legs, arms): whether `names` has a leg girth, an arm girth (the proxy subset they need)."""
-    return any(m in LEG_GIRTHS for m in names), any(m in ARM_GIRTHS for m in names)
+    """(legs, arms): whether `names` has a leg girth or the foot's length, an arm girth (the proxy subset they need)."""
+    return any(m in LEG_GIRTHS + ("foot_length",) for m in names), any(m in ARM_GIRTHS for m in names)
 
 
 @functools.lru_cache(maxsize=4)

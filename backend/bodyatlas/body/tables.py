@@ -7,9 +7,9 @@ Two layouts are accepted (column names case-insensitive):
 * canonical: the canonical measurement names plus a `unit` column (mm, cm or in) or a
   `unit` argument, with optional `id` and `gender`.
 
-The optional measurements (`thigh_girth`, `calf_girth`, `lower_thigh_girth`, `wrist_girth`, `forearm_girth`;
-ANSUR II `thighcircumference`, `calfcircumference`, `lowerthighcircumference`, `wristcircumference`,
-`forearmcircumferenceflexed`) are read when their
+The optional measurements (`thigh_girth`, `calf_girth`, `lower_thigh_girth`, `wrist_girth`, `forearm_girth`,
+`foot_length`, `hand_length`; ANSUR II `thighcircumference`, `calfcircumference`, `lowerthighcircumference`,
+`wristcircumference`, `forearmcircumferenceflexed`, `footlength`, `handlength`) are read when their
 columns are present and validated like the others; a row with an empty optional cell is kept
 with NaN there (the synthesis then fits that body without it).
 
