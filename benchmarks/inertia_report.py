@@ -199,9 +199,10 @@ def render(results: dict, args) -> list[str]:
              f"split, seed {args.seed}, up to {args.n} per gender):", ""]
     described = {
         "population": "men and women drawn at random; targets: the ten canonical measurements plus `thigh_girth`, "
-                      "`lower_thigh_girth`, `calf_girth`, `wrist_girth` and `forearm_girth` (ANSUR's "
-                      "`thighcircumference`, `lowerthighcircumference`, `calfcircumference`, `wristcircumference`, "
-                      "`forearmcircumferenceflexed`), as the product synthesises any table that has them;",
+                      "`lower_thigh_girth`, `calf_girth`, `wrist_girth`, `forearm_girth`, `foot_length` and "
+                      "`hand_length` (ANSUR's `thighcircumference`, `lowerthighcircumference`, `calfcircumference`, "
+                      "`wristcircumference`, `forearmcircumferenceflexed`, `footlength`, `handlength`), as the "
+                      "product synthesises any table that has them;",
         "population-ten": "the same people, the ten canonical measurements only;",
         "deleva-like": f"people whose measured BMI is within {BMI_WINDOW} kg/m^2 of the mean BMI of de Leva's "
                        "(Zatsiorsky's) subjects (" + ", ".join(
