@@ -52,8 +52,7 @@ Planes (o = origin, n = normal):
   axis through the points 10 %, 15 %, ..., 50 % of the way from the elbow's to the wrist's joint
   centre (ANSUR II forearm circumference, "maximum circumference of the forearm"; the range keeps
   the elbow's bulge out). ANSUR takes it with the fist clenched, ours is the relaxed arm, so it
-  measures slightly less than ANSUR's on the same forearm (reports/inertia.md).
-
+  measures slightly less than ANSUR's on the same forearm (reports/inertia.md);
 * foot_length (optional): the right foot's extent along its long axis, heel to the tip of the
   longest toe (ANSUR II foot length, standing); the axis is the template's horizontal direction
   from its heel point (the foot's most posterior vertex) to its toe point (the most anterior),
@@ -66,8 +65,9 @@ Trunk girths use the vertices whose skin weight is mostly not on an arm bone; ne
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's
 vertices (trunk vertices with x < 0 on the template: below the crotch the plane cuts
 only the legs, and the hands, arm vertices, are already dropped); the wrist and forearm girths keep only
-the right forearm's and wrist's vertices (skin weight mostly on `lowerarm*.R` / `wrist.R`) (the wrist's: within
-100 mm of the stylion on the template; one closed loop on every body checked). Lengths:
+the right forearm's and wrist's vertices (skin weight mostly on `lowerarm*.R` / `wrist.R`), the
+wrist's only those within 100 mm of the stylion on the template (one closed loop on every body
+checked). Lengths:
 
 * stature: top of the body's bounding box minus its bottom (vertex to sole), Z up;
 * inseam: crotch height, the crotch landmark's height above the sole;

@@ -52,7 +52,7 @@ LOCAL_CHANGES = (
     "measure-waisttohip-dist-incr", "buttocks-volume-incr", "stomach-pregnant-incr",
     "torso-scale-depth-incr", "neck-scale-depth-incr",
 )
-# Parameters that set an Anny local change on both sides to one value (the legs stay alike).
+# Parameters that set an Anny local change on both sides to one value (both legs, arms, feet, hands stay alike).
 TIED_LOCAL_CHANGES = {"upperlegs-scale-horiz-incr": ("l-upperleg-scale-horiz-incr", "r-upperleg-scale-horiz-incr"),
                       "lowerarms-fat-incr": ("l-lowerarm-fat-incr", "r-lowerarm-fat-incr"),
                       "lowerarms-muscle-incr": ("l-lowerarm-muscle-incr", "r-lowerarm-muscle-incr"),
@@ -68,7 +68,7 @@ TARGET_LOCAL_CHANGES = {"thigh_girth": ("measure-thigh-circ-incr", "upperlegs-sc
                         "wrist_girth": ("measure-wrist-circ-incr",),
                         # fat thickens the whole forearm (its mass grows about as a uniform section's would),
                         # muscle the belly below the elbow; fat alone adds at most 58 mm of girth, short
-                        # of what half of ANSUR II's men need
+                        # of the target for 33 of 40 ANSUR II men (reports/synthesis.md)
                         "forearm_girth": ("lowerarms-fat-incr", "lowerarms-muscle-incr"),
                         # the foot's length is its depth (Anny's Y); the hand is scaled as a whole
                         "foot_length": ("feet-scale-depth-incr",),
