@@ -273,8 +273,7 @@ def arm_joint(vertices: np.ndarray, joint: str, template_vertices=None) -> np.nd
 
 def forearm_axis(vertices: np.ndarray) -> np.ndarray:
     """Unit vector from the measured arm's elbow centre to its wrist centre."""
-    a = arm_joint(vertices, "wrist") - arm_joint(vertices, "elbow")
-    return a / np.linalg.norm(a)
+    return forearm_levels(vertices)[1]
 
 
 def foot_definition(template, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -353,6 +352,7 @@ def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict
     neck_normal /= np.linalg.norm(neck_normal)
     if neck_normal[2] < 0:
         neck_normal = -neck_normal
+    fore_levels, fore_axis = forearm_levels(v)
     return {
         "chest_girth": (bust, up),
         "waist_girth": (v[lm["omphalion"]], up),
@@ -362,8 +362,8 @@ def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict
         "thigh_girth": (v[lm[f"{LEG_SIDE}_gluteal_furrow"]], up),
         "calf_girth": (v[calf[len(calf) // 2]], up),  # one of the levels tried
         "lower_thigh_girth": (v[lm[f"{LEG_SIDE}_suprapatella"]], up),
-        "wrist_girth": (v[lm[f"{ARM_SIDE}_stylion"]], forearm_axis(v)),
-        "forearm_girth": (forearm_levels(v)[0][len(FOREARM_LEVELS) // 2], forearm_axis(v)),  # one of the levels tried
+        "wrist_girth": (v[lm[f"{ARM_SIDE}_stylion"]], fore_axis),
+        "forearm_girth": (fore_levels[len(FOREARM_LEVELS) // 2], fore_axis),  # one of the levels tried
     }
 
 

@@ -292,6 +292,7 @@ def proxy_measure(torch, vs, names):
     neck_n = torch.cross(lateral.expand_as(cerv), cerv - supra, dim=-1)
     neck_n = neck_n / neck_n.norm(dim=-1, keepdim=True)
     neck_n = torch.where(neck_n[:, 2:3] < 0, -neck_n, neck_n)
+    arm = None  # the forearm's (elbow, wrist, axis, in-plane x), computed once when an arm girth asks
     for name in names:
         if name == "stature":
             out[name] = z[:, p["top"]].amax(1) - floor
@@ -326,35 +327,19 @@ def proxy_measure(torch, vs, names):
             elif name == "lower_thigh_girth":
                 levels = [(vs[:, lm[f"{LEG_SIDE}_suprapatella"]], up.expand(len(vs), 3))]
             elif name in ARM_GIRTHS:
-                # perpendicular to the forearm (elbow -> wrist joint estimates); the plane is not
-                # perpendicular to x, so its in-plane axes are x made orthogonal to n and n x that
-                ends = {k: torch.as_tensor(c, dtype=vs.dtype) + torch.as_tensor(w, dtype=vs.dtype) @ vs[:, i]
-                        for k, (i, w, c) in p["arm_joints"].items()}
-                axis = ends["wrist"] - ends["elbow"]
-                axis = axis / axis.norm(dim=-1, keepdim=True)
-                u1 = lateral - (axis @ lateral)[:, None] * axis
-                u1 = u1 / u1.norm(dim=-1, keepdim=True)
+                if arm is None:  # the wrist and forearm girths share the forearm's frame
+                    arm = _forearm_frame(torch, vs, p["arm_joints"], lateral)
+                elbow, wrist, axis, u1 = arm
                 if name == "wrist_girth":  # through the stylion
                     origin = vs[:, lm[f"{ARM_SIDE}_stylion"]]
-                else:  # forearm_girth: the largest section of the levels, picked as the calf's below
-                    levels = torch.as_tensor(FOREARM_LEVELS, dtype=vs.dtype)
-                    with torch.no_grad():
-                        g = torch.stack([_support_perimeter(torch, *_section_points(
-                            torch, vs, e, ends["elbow"] + f * (ends["wrist"] - ends["elbow"]), axis, u1))
-                            for f in levels], 1)
-                    origin = ends["elbow"] + levels[g.argmax(1)][:, None] * (ends["wrist"] - ends["elbow"])
+                else:  # forearm_girth: the widest section of the levels
+                    origin = _widest_origin(torch, vs, e, [elbow + f * (wrist - elbow) for f in FOREARM_LEVELS],
+                                            axis, u1)
                 out[name] = _hull_perimeter(torch, *_section_points(torch, vs, e, origin, axis, u1))
                 continue
-            elif name == "calf_girth":
-                # the largest section of the calf levels: found without a graph (Cauchy's formula, not
-                # 16 x B hulls), then cut again differentiably at each body's own level (the max's
-                # gradient is that section's)
-                with torch.no_grad():
-                    g = torch.stack([_support_perimeter(torch, *_section_points(torch, vs, e, vs[:, i],
-                                                                                up.expand(len(vs), 3)))
-                                     for i in p["calf_levels"]], 1)
-                level = torch.as_tensor(p["calf_levels"])[g.argmax(1)]
-                levels = [(vs[torch.arange(len(vs)), level], up.expand(len(vs), 3))]
+            elif name == "calf_girth":  # the widest section of the calf levels
+                levels = [(_widest_origin(torch, vs, e, [vs[:, i] for i in p["calf_levels"]], up.expand(len(vs), 3)),
+                           up.expand(len(vs), 3))]
             else:  # neck_girth: the smallest of the sections at the neck levels
                 levels = [(vs[:, i], neck_n) for i in p["neck_levels"]]
             g = torch.stack([_section_girth(torch, vs, e, o, n) for o, n in levels], 1)
@@ -365,6 +350,27 @@ def proxy_measure(torch, vs, names):
 def _section_girth(torch, vs, e, o, n):
     """Tape girth (B,) of the plane sections (origin o, normal n: (B, 3)) of the edges e."""
     return _hull_perimeter(torch, *_section_points(torch, vs, e, o, n))
+
+
+def _forearm_frame(torch, vs, joints, lateral):
+    """(elbow, wrist, axis, u1), each (B, 3): the forearm's joint estimates (`arm_joints`: centre =
+    c + w . vs[ids]), its unit axis and the first in-plane axis of its sections (x made orthogonal to
+    the axis: the plane is not perpendicular to x)."""
+    ends = {k: torch.as_tensor(c, dtype=vs.dtype) + torch.as_tensor(w, dtype=vs.dtype) @ vs[:, i]
+            for k, (i, w, c) in joints.items()}
+    axis = ends["wrist"] - ends["elbow"]
+    axis = axis / axis.norm(dim=-1, keepdim=True)
+    u1 = lateral - (axis @ lateral)[:, None] * axis
+    return ends["elbow"], ends["wrist"], axis, u1 / u1.norm(dim=-1, keepdim=True)
+
+
+def _widest_origin(torch, vs, e, origins, normal, u1=None):
+    """(B, 3): per body, the origin of the widest of the sections through `origins` (k tensors (B, 3)),
+    picked without a graph (Cauchy's formula, not k x B hulls); the caller cuts it again there
+    differentiably (the max's gradient is that section's)."""
+    with torch.no_grad():
+        g = torch.stack([_support_perimeter(torch, *_section_points(torch, vs, e, o, normal, u1)) for o in origins], 1)
+    return torch.stack(origins, 1)[torch.arange(len(vs)), g.argmax(1)]
 
 
 def _support_perimeter(torch, pts2, valid, directions: int = 256):
