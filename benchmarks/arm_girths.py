@@ -10,8 +10,10 @@ the optional limb girths), or with `--without` some optional targets dropped. On
   joint) through the midpoint of the acromion and the olecranon (ISO 8559-1's upper-arm girth);
   compared with ANSUR's `bicepscircumferenceflexed`, which is taken with the biceps flexed and
   contracted, so it is expected to exceed a relaxed girth;
-* forearm (relaxed): the largest section perpendicular to the forearm's bone (elbow -> wrist joint)
-  from 5 % to 50 % of the way down; against `forearmcircumferenceflexed` (fist clenched);
+* forearm (relaxed): `measure(..., names=["forearm_girth"])`, the largest section perpendicular to
+  the forearm 10-50 % of the way down from the elbow (the table in reports/synthesis.md's "The
+  arms" was taken with an earlier copy of it on Anny's bone heads, 5-50 %); against
+  `forearmcircumferenceflexed` (fist clenched);
 * wrist: `measure(..., names=["wrist_girth"])` against `wristcircumference` (relaxed, over bone);
 * forearm and upper-arm length: the straight distances radiale-stylion and acromion-radiale
   between the body's landmarks, against `radialestylionlength` and `acromionradialelength`;
@@ -65,24 +67,23 @@ def _arm_edges():
     e = mesh_edges(t.faces)
     body = t.component_labels == 0
     upper = body & (bone_weight(t, ("upperarm",), "R") > 0.5)
-    fore = body & (bone_weight(t, ("lowerarm", "wrist"), "R") > 0.5)
     hand = bone_weight(t, ("finger", "metacarpal", "wrist")) > 0.5
-    return t, e[upper[e].all(1)], e[fore[e].all(1)], e[(body & ~hand)[e].all(1)]
+    return t, e[upper[e].all(1)], e[(body & ~hand)[e].all(1)]
 
 
-def arm_girths(v: np.ndarray, heads: np.ndarray, t, upper_edges, fore_edges) -> dict[str, float]:
+def arm_girths(v: np.ndarray, heads: np.ndarray, t, upper_edges) -> dict[str, float]:
     from bodyatlas.body.landmarks import LANDMARKS
     from bodyatlas.body.measurements import girth_at_plane, measure
 
     def head(b):
         return heads[t.bone_labels.index(b)]
 
-    sh, el, wr = head("upperarm01.R"), head("lowerarm01.R"), head("wrist.R")
-    ua, fa = (el - sh) / np.linalg.norm(el - sh), (wr - el) / np.linalg.norm(wr - el)
+    sh, el = head("upperarm01.R"), head("lowerarm01.R")
+    ua = (el - sh) / np.linalg.norm(el - sh)
     mid = 0.5 * (v[LANDMARKS["right_acromion"]] + v[LANDMARKS["right_olecranon"]])
-    fore = max(girth_at_plane(v, fore_edges, el + f * (wr - el), fa) for f in np.arange(0.05, 0.501, 0.05))
-    return {"upper_arm_relaxed": girth_at_plane(v, upper_edges, mid, ua), "forearm_relaxed": fore,
-            "wrist_girth": measure(v, names=["wrist_girth"])["wrist_girth"],
+    m = measure(v, names=["wrist_girth", "forearm_girth"])
+    return {"upper_arm_relaxed": girth_at_plane(v, upper_edges, mid, ua), "forearm_relaxed": m["forearm_girth"],
+            "wrist_girth": m["wrist_girth"],
             # straight landmark distances, as ANSUR takes them with the arm hanging
             "forearm_length": float(np.linalg.norm(v[LANDMARKS["right_stylion"]] - v[LANDMARKS["right_radiale"]])),
             "upper_arm_length": float(np.linalg.norm(v[LANDMARKS["right_acromion"]] - v[LANDMARKS["right_radiale"]]))}
@@ -134,7 +135,7 @@ def main(argv=None) -> int:
     from bodyatlas.body.synthesis import synthesize
 
     without = {w.strip() for w in args.without.split(",") if w.strip()}
-    t, upper_edges, fore_edges, no_hand_edges = _arm_edges()
+    t, upper_edges, no_hand_edges = _arm_edges()
     out = {}
     for gender, table in draw("population", args.n, args.seed):
         measured = ansur_columns(FILES[gender])
@@ -145,7 +146,7 @@ def main(argv=None) -> int:
         down = arms_down(res.params)
         rows = []
         for i in range(len(table)):
-            r = arm_girths(res.vertices[i].astype(float), res.bone_heads[i].astype(float), t, upper_edges, fore_edges)
+            r = arm_girths(res.vertices[i].astype(float), res.bone_heads[i].astype(float), t, upper_edges)
             r.update(shoulders(down[i], t, no_hand_edges))
             r.update({f"ansur_{c}": measured[table.ids[i]][c] for c in COLUMNS.values()})
             rows.append(r)

@@ -102,6 +102,7 @@ from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASUREMENTS
 LEG_GIRTHS = ("thigh_girth", "calf_girth", "lower_thigh_girth")
 ARM_GIRTHS = ("wrist_girth", "forearm_girth")
 LIMB_GIRTHS = LEG_GIRTHS + ARM_GIRTHS
+LEG_MEASUREMENTS = LEG_GIRTHS + ("foot_length",)  # those whose definitions use the leg's vertices
 GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth") + LIMB_GIRTHS
 PATH_SAMPLING_MM = 20.0
 SLEEVE_POSTURE_ALLOWANCE_MM = 45.0

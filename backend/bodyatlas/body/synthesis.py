@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, LEG_GIRTHS, LEG_SIDE,
-                                         SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure)
+from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, LEG_GIRTHS, LEG_MEASUREMENTS,
+                                         LEG_SIDE, SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure)
 from bodyatlas.body.model import quiet_warp
 from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
 from bodyatlas.body.template import M_TO_MM, anny_model, load_template
@@ -211,8 +211,9 @@ def full_body(phen: np.ndarray, lc: np.ndarray, local_changes=LOCAL_CHANGES) -> 
 @functools.lru_cache(maxsize=4)
 def _proxy_definition(legs: bool = False, arms: bool = False):
     """Template vertex subset and the proxies' index arrays (into the subset); `legs` adds the
-    thigh, calf and lower thigh sections, `arms` the wrist section and the vertices of the elbow's
-    and wrist's joint estimates (larger subsets, used only when a batch targets them)."""
+    thigh, calf and lower thigh sections and the foot's ends, `arms` the wrist and forearm sections
+    and the vertices of the elbow's and wrist's joint estimates (larger subsets, used only when a
+    batch targets them)."""
     t = load_template()
     d = definitions()
     lm = d["landmarks"]
@@ -569,8 +570,8 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
 
 def _limbs(names) -> tuple[bool, bool]:
-    """(legs, arms): whether `names` has a leg girth or the foot's length, an arm girth (the proxy subset they need)."""
-    return any(m in LEG_GIRTHS + ("foot_length",) for m in names), any(m in ARM_GIRTHS for m in names)
+    """(legs, arms): whether `names` has a leg measurement (girths, foot length), an arm girth (the proxy subset they need)."""
+    return any(m in LEG_MEASUREMENTS for m in names), any(m in ARM_GIRTHS for m in names)
 
 
 @functools.lru_cache(maxsize=4)
