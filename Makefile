@@ -2,7 +2,8 @@
 VENV    := .venv
 PY      := $(VENV)/bin/python
 PIP     := $(VENV)/bin/pip
-STAMP   := $(VENV)/.installed-$(shell cat backend/pyproject.toml | md5sum | cut -c1-8)
+LOCK    := backend/requirements.lock
+STAMP   := $(VENV)/.installed-$(shell cat backend/pyproject.toml $(LOCK) | md5sum | cut -c1-8)
 FRONT_SRC := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html frontend/vite.config.ts frontend/tsconfig.json
 HOST ?= 127.0.0.1
 PORT ?= 8000
@@ -15,10 +16,12 @@ $(PY):
 	python3 -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 
-# torch first and pinned: 2.13.0 is the CPU build on this machine's disk (a plain `torch` would pull CUDA).
-$(STAMP): backend/pyproject.toml | $(PY)
-	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e 'backend[worker,dev]'
+# Every install is constrained by the lock (`make lock` refreshes it on purpose), so a new release
+# upstream cannot change what a clean clone runs. torch first and pinned: 2.13.0 is the CPU build on
+# this machine's disk (a plain `torch` would pull CUDA).
+$(STAMP): backend/pyproject.toml $(LOCK) | $(PY)
+	$(PIP) install -q -c $(LOCK) torch==2.13.0
+	$(PIP) install -q -c $(LOCK) -e 'backend[worker,dev]'
 	rm -f $(VENV)/.installed-* && touch $@
 
 backend: $(STAMP)

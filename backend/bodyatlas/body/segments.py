@@ -523,7 +523,13 @@ def _solid(pieces, min_volume: float):
     parts = [p for m in pieces for p in m.decompose() if abs(p.volume()) >= min_volume]
     union = parts[0] if len(parts) == 1 else manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
     kept = [p for p in union.decompose() if abs(p.volume()) >= min_volume]
-    return kept[0] if len(kept) == 1 else manifold3d.Manifold.compose(kept)
+    if len(kept) == 1:
+        return kept[0]
+    # The kept pieces are disjoint, so their union is their composition; manifold3d 4 dropped
+    # `compose` and names batch_boolean(Add) its replacement.
+    if hasattr(manifold3d.Manifold, "compose"):
+        return manifold3d.Manifold.compose(kept)
+    return manifold3d.Manifold.batch_boolean(kept, manifold3d.OpType.Add)
 
 
 def segment_meshes(vertices: np.ndarray, segmentation: Segmentation | None = None) -> dict[str, trimesh.Trimesh]:
