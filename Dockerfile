@@ -13,11 +13,16 @@ ENV PIP_NO_CACHE_DIR=1 PYTHONUNBUFFERED=1 BODYATLAS_DATA_DIR=/data BODYATLAS_CAC
     BODYATLAS_FRONTEND_DIR=/app/frontend/dist
 RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 curl && rm -rf /var/lib/apt/lists/*
 WORKDIR /app
-COPY backend/pyproject.toml backend/pyproject.toml
-COPY backend/bodyatlas backend/bodyatlas
-RUN if [ -n "$TORCH_INDEX_URL" ]; then pip install torch==2.13.0 --index-url "$TORCH_INDEX_URL"; \
+# Dependencies before code, constrained by the lock: a code change does not reinstall them.
+# The package is first installed as an empty stub to resolve its runtime extras (no dev tools).
+COPY backend/requirements.lock backend/pyproject.toml backend/
+RUN grep -v '^torch==' backend/requirements.lock > /tmp/constraints.txt \
+ && if [ -n "$TORCH_INDEX_URL" ]; then pip install torch==2.13.0 --index-url "$TORCH_INDEX_URL"; \
     else pip install torch==2.13.0; fi \
- && pip install -e 'backend[worker,postgres]'
+ && mkdir -p backend/bodyatlas && touch backend/bodyatlas/__init__.py \
+ && pip install -c /tmp/constraints.txt 'backend[worker,postgres]' && pip uninstall -y bodyatlas
+COPY backend/bodyatlas backend/bodyatlas
+RUN pip install --no-deps -e 'backend[worker,postgres]'
 COPY --from=frontend /src/frontend/dist /app/frontend/dist
 # Build Anny's caches and the template into the image, so containers start fast.
 RUN BODYATLAS_CACHE_DIR=/opt/bodyatlas-cache python -c "from bodyatlas.body.template import load_template; load_template()"

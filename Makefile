@@ -8,7 +8,7 @@ FRONT_SRC := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html 
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock
+.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock lock-check
 
 install: backend frontend warmup
 
@@ -48,12 +48,24 @@ chromium:
 test: install chromium
 	$(VENV)/bin/pytest
 
-# Known vulnerabilities of the locked dependencies (backend/requirements.lock, `make lock` refreshes it).
+# Known vulnerabilities of the locked dependencies. Exit 2 (and says so) when the vulnerability
+# service could not audit every package: that is not a pass.
 audit: $(STAMP)
-	$(VENV)/bin/pip-audit -r backend/requirements.lock --no-deps --disable-pip --progress-spinner off
+	$(PY) .ci/audit.py
 
-lock: $(STAMP)
-	$(PIP) freeze --exclude-editable | grep -v '^-e' > backend/requirements.lock
+# The lock matches pyproject.toml (every requirement pinned inside its range) and installed as written.
+lock-check: $(STAMP)
+	$(PY) .ci/check_lock.py
+
+# Refreshes the lock on purpose: the newest releases pyproject.toml admits, resolved in a fresh venv.
+lock:
+	rm -rf .venv-lock && python3 -m venv .venv-lock
+	.venv-lock/bin/pip install -q --upgrade pip
+	.venv-lock/bin/pip install -q torch==2.13.0
+	.venv-lock/bin/pip install -q -e 'backend[worker,dev]'
+	.venv-lock/bin/pip freeze --exclude-editable | grep -v '^-e' > $(LOCK)
+	rm -rf .venv-lock
+	@echo "lock: $(LOCK) refreshed; run make test before committing it"
 
 clean:
 	rm -rf frontend/dist var test-artifacts
