@@ -65,10 +65,9 @@ def test_outlier_dims_point_at_the_culprits(men, women):
     assert rep["neck_girth"]["too_small_in_nearest"] > 0.8 * ev.outliers * ev.n
     assert rep["neck_girth"]["fit_without"] == max(r["fit_without"] for r in rep.values())
     evm = evaluate_chart(a, men)
-    # dropping any dim can only help, and fit_without is consistent with a chart without that dim
+    # dropping any dim can only help
     for d, r in evm.outlier_dims.items():
         assert r["fit_without"] >= evm.fit
-        assert r["only_dim_out"] <= r["out_in_nearest"] + r["only_dim_out"]
     assert evm.outlier_dims["sleeve_length"]["too_big_in_nearest"] > evm.outlier_dims["sleeve_length"]["too_small_in_nearest"]
 
 
@@ -82,3 +81,29 @@ def test_by_gender_and_bad_population(men, women):
     assert ev.by_gender["female"]["n"] == len(women)
     with pytest.raises(ValueError, match="no hip_girth|needs"):
         evaluate_chart(builtin_chart("brand-b"), {"chest_girth": np.ones(3)})
+
+
+def test_outlier_report_agrees_with_a_person_by_person_count(men):
+    """A second, plain implementation (loops over people, sizes and dims) of the outlier report."""
+    chart = builtin_chart("brand-a")
+    X = chart.measurement_matrix(men)[:400]
+    ev = evaluate_chart(chart, X)
+    lo, hi = chart.bounds_mm(False)
+    eps = 1e-6
+    D = len(chart.dims)
+
+    def out_dims(x, s):
+        return [j for j in range(D) if not (lo[s, j] - eps <= x[j] <= hi[s, j] + eps)]
+
+    for j, d in enumerate(chart.dims):
+        fit_without = only = 0
+        for x in X:
+            misses = [out_dims(x, s) for s in range(len(chart.sizes))]
+            fits = any(not m for m in misses)
+            fit_without += any(set(m) <= {j} for m in misses)
+            only += (not fits) and any(m == [j] for m in misses)
+        assert ev.outlier_dims[d]["fit_without"] == pytest.approx(fit_without / len(X), abs=1e-12), d
+        assert ev.outlier_dims[d]["only_dim_out"] == only, d
+    n_fit = sum(any(not out_dims(x, s) for s in range(len(chart.sizes))) for x in X)
+    assert ev.fit == pytest.approx(n_fit / len(X), abs=1e-12)
+    assert n_fit < len(X)  # the check above must have outliers to count
