@@ -16,6 +16,9 @@ Laplacian of the tufted cover of local Delaunay triangulations) gives (L, M):
     L f = λ M f,   L positive semi-definite, M diagonal (lumped area).
 
 Eigenvalues are in 1/length² of the mesh's unit. Deterministic for a given `seed`.
+Accuracy (tests/unit/test_spectrum_operators_exact.py): on spheres, whose LBO eigenvalues
+are l(l+1)/r², 6,000 samples give values 4-8 % low, uniformly across the first 24 (the
+point-cloud discretisation; the mesh vertices themselves give them to 0.1 %).
 """
 
 from __future__ import annotations
