@@ -1,7 +1,6 @@
 """Uploads under load and bad input: 20 concurrent uploads all land; a broken scan fails with its reason kept."""
 
 import io
-import json
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 
@@ -103,4 +102,4 @@ def test_bad_files_are_refused_or_fail_with_their_reason(api_only):
     status, err = services.call("POST", "/size-charts", body={"name": "x", "unit": "cm", "dims": ["chest_girth"],
                                                               "sizes": [{"label": "M", "ranges": {"chest_girth": [100, 90]}}]})
     assert status == 422 and "above max" in err["detail"]
-    assert json.loads(json.dumps(err))  # a plain {"detail": ...} body
+    assert set(err) == {"detail"} and isinstance(err["detail"], str)  # a plain {"detail": "..."} body
