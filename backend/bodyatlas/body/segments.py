@@ -384,6 +384,7 @@ SEGMENT_SUBTREE = {s: _subtree(s) for s in SEGMENTS}
 
 
 MAX_FOLDED_EDGE_FRACTION = 0.2
+MIN_ISOPERIMETRIC_RATIO = 0.002  # a body is ~0.03; a sphere 0.094
 
 
 def folded_edge_fraction(vertices: np.ndarray, segmentation: Segmentation | None = None) -> float:
@@ -443,6 +444,11 @@ def segment_manifolds(vertices: np.ndarray, segmentation: Segmentation | None = 
     # never an exact integer of the right label, so they do not count below.
     ids = np.arange(len(v)) + 1.0
     body = _to_manifold(v, seg.body_faces, ids)
+    # Isoperimetric ratio V / A^1.5: 0.094 for a sphere, ~0.03 for a body, 0 for a flattened one.
+    # manifold3d 4 accepts a zero-volume surface, and cutting it exhausts memory: refuse it first.
+    if body.volume() < MIN_ISOPERIMETRIC_RATIO * body.surface_area() ** 1.5:
+        raise ValueError("this is not a body surface: it encloses almost no volume for its area "
+                         "(flattened or collapsed)")
     min_volume = 1e-9 * body.volume()  # slivers of zero volume where a plane grazes the surface
     mid_centre, mid_normal = midsagittal_plane(v, joints)
     caps = {f"upper_arm_{side}": shoulder_cap_planes(v, joints, side, seg) + ((mid_centre, sign * mid_normal),)
