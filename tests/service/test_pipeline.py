@@ -148,3 +148,40 @@ def test_enrichment_makes_a_new_body(stack, uploaded):
     assert 35 < grew < 65, grew  # +50 mm asked (issue 6 validates the +-10 mm figure)
     status, err = stack.call("POST", f"/bodies/{src['id']}/enrich", body={"deltas": {"wingspan": 5}})
     assert status == 422 and "wingspan" in err["detail"]
+
+
+def test_chart_optimised_by_the_worker_and_round_tripped_as_csv(stack, uploaded):
+    """POST /size-charts/optimize runs on the worker; its chart's fit is recounted from the bodies."""
+    ds_id = uploaded["rows"]["id"]
+    assert stack.wait_bodies(ds_id, 20, timeout=900)["bodies"].get("SUCCESS") == 20
+    q = stack.ok("POST", "/size-charts/optimize", 202, body={
+        "dataset_id": ds_id, "dims": ["chest_girth", "waist_girth"], "width": [4, 4], "unit": "in", "sizes": 3,
+        "name": "three from twenty"})
+    assert q["kind"] == "optimize_chart"
+    job = stack.wait_job(q["id"], timeout=180)
+    assert job["state"] == "SUCCESS", job
+    chart = stack.ok("GET", f"/size-charts/{job['chart_id']}")
+    assert chart["name"] == "three from twenty" and len(chart["sizes"]) == 3
+    assert chart["effective_width"]["chest_girth"] == pytest.approx(4.0, abs=1e-3)
+    # the fit, recounted by hand from the bodies' measurements and the chart's brackets
+    people = stack.ok("GET", f"/datasets/{ds_id}/bodies?limit=100")["items"]
+    mm = {"mm": 1.0, "cm": 10.0, "in": 25.4}[chart["unit"]]
+    lo_hi = {}
+    for size in chart["sizes"]:
+        for d, (lo, hi) in size["ranges"].items():
+            lo_hi.setdefault(size["label"], {})[d] = (mm * (lo - chart["allowance"].get(d, 0.0)), mm * hi)
+    fits = sum(any(all(b[d][0] - 1e-6 <= p["measurements"][d] <= b[d][1] + 1e-6 for d in b) for b in lo_hi.values())
+               for p in people)
+    ev = stack.ok("POST", f"/size-charts/{chart['id']}/evaluate", body={"dataset_id": ds_id})
+    assert ev["n"] == len(people) == 20
+    assert ev["fit"] == pytest.approx(fits / 20)
+    assert fits >= 10  # three 4-in boxes placed on these 20 people hold most of them
+    # the seed's CSV layout out and back in: the same sizes and ranges
+    status, text = stack.call("GET", f"/size-charts/{chart['id']}/chart.csv")
+    assert status == 200 and b"chest_girth" in text
+    again = stack.ok("POST", f"/size-charts/csv?unit={chart['unit']}&name=again", 201, data=text, ctype="text/csv")
+    got = stack.ok("GET", f"/size-charts/{again['id']}")
+    assert [s["label"] for s in got["sizes"]] == [s["label"] for s in chart["sizes"]]
+    for a, b in zip(got["sizes"], chart["sizes"]):
+        for d in chart["dims"]:
+            assert a["ranges"][d] == pytest.approx(b["ranges"][d], abs=0.01)
