@@ -12,7 +12,7 @@ from bodyatlas.manifold.registry import DESCRIPTIONS, EMBEDDINGS, SUPERVISED, em
 
 TABLE_2 = {"pca", "ppca", "factor_analysis", "cmds", "sammon", "isomap", "landmark_isomap", "lle", "hessian_lle",
            "ltsa", "laplacian_eigenmaps", "kernel_pca", "diffusion_maps", "tsne", "umap", "nca", "spe"}
-# UMAP's first call compiles numba kernels (~30 s); it is exercised by benchmarks/analysis.py --sheet
+# UMAP's first call compiles numba kernels (~30 s): it has a test of its own below
 FAST = sorted(set(EMBEDDINGS) - {"umap"})
 
 
@@ -101,3 +101,14 @@ def test_bad_requests_are_clear():
         make_embedding("sammon", 7)
     with pytest.raises(ValueError, match="finite"):
         embed("pca", np.array([[0.0, np.nan], [1.0, 2.0], [3, 4]]), 2)
+
+
+def test_umap_maps_and_unfolds_the_s_curve(curve):
+    """UMAP (numba compiles its kernels on the first call: ~30 s once) maps faithfully, reproducibly."""
+    X, _ = curve
+    Y = embed("umap", X, 2)
+    assert Y.shape == (len(X), 2) and np.isfinite(Y).all()
+    t_umap = map_quality(X, Y)["trustworthiness"]
+    assert t_umap > map_quality(X, embed("pca", X, 2))["trustworthiness"]
+    assert t_umap > 0.9
+    np.testing.assert_allclose(embed("umap", X, 2), Y, atol=1e-6)  # seeded: the same map twice
