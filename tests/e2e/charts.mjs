@@ -17,6 +17,21 @@ const r = await page.evaluate(() => ({
   tables: [...document.querySelectorAll("[data-testid=size-table] caption")].map((e) => e.textContent),
   sizeColumns: [...document.querySelectorAll("[data-testid=size-table]")].map((t) => t.querySelectorAll("thead th").length - 3),
   boxCanvases: document.querySelectorAll("[data-testid^=boxes-] canvas").length,
+  // what stands under each size's header, row by row, found by on-screen position (rowspans included)
+  cells: [...document.querySelectorAll("[data-testid=size-table]")].map((t) => {
+    const heads = [...t.querySelectorAll("thead th")].map((th) => ({ label: th.textContent, left: th.getBoundingClientRect().left }));
+    const out = {};
+    let dim = null;
+    for (const tr of t.querySelectorAll("tbody tr")) {
+      dim = tr.querySelector("td.dim")?.textContent ?? dim;
+      const which = tr.querySelector("td.muted").textContent;
+      for (const td of tr.querySelectorAll("td")) {
+        const head = heads.find((x) => Math.abs(x.left - td.getBoundingClientRect().left) < 1);
+        if (head && head.label) ((out[dim] ??= {})[which] ??= {})[head.label] = td.textContent;
+      }
+    }
+    return out;
+  }),
 }));
 await page.screenshot({ path: `${artifacts}/charts.png` });
 await browser.close();

@@ -67,6 +67,18 @@ def test_size_charts_page_evaluates_two_charts_side_by_side(server, seeded):
         ev = api(server, "POST", f"/size-charts/{chart}/evaluate", {"dataset_id": seeded["dataset_id"]})
         assert shown == f"{100 * ev['fit']:.1f} %"
     assert r["boxCanvases"] >= 2
+    # every Min and Max stands under its own size's header, the allowance under "allowance"
+    for chart, cells in zip(("brand-a", "brand-b"), r["cells"]):
+        spec = api(server, "GET", f"/size-charts/{chart}")
+        for d in spec["dims"]:
+            shown = cells[d.removesuffix("_girth").replace("_", " ")]
+            for size in spec["sizes"]:
+                r = size["ranges"][d]
+                lo, hi = (r, r) if isinstance(r, (int, float)) else r
+                assert shown["Min"][size["label"]] == f"{lo:.2f}", (chart, d, size["label"], shown)
+                assert shown["Max"][size["label"]] == f"{hi:.2f}", (chart, d, size["label"], shown)
+            assert float(shown["Min"]["allowance"]) == pytest.approx(spec["allowance"].get(d, 0.0), abs=0.005)
+            assert "allowance" not in shown["Max"]  # the allowance cell spans both rows
 
 
 @pytest.mark.parametrize("unit,measurements", [("cm", {"chest_girth": 100, "waist_girth": 86}),

@@ -12,10 +12,13 @@ export function chartTable(chart: SizeChart): HTMLElement {
   const head = h("tr", {}, h("th", {}, ""), h("th", {}, "Size"), ...chart.sizes.map((s) => h("th", { class: "num" }, s.label)), h("th", { class: "num" }, "allowance"));
   const rows = chart.dims.flatMap((d) => {
     const b = chart.sizes.map((s) => bracket(s.ranges[d]));
-    return (["Min", "Max"] as const).map((which, k) => h("tr", { class: k ? "max" : "min" },
-      k ? h("td", {}) : h("td", { rowspan: 2, class: "dim" }, label(d)), h("td", { class: "muted" }, which),
-      ...b.map((x) => h("td", { class: "num" }, x ? fmt(x[k], 2) : "–")),
-      k ? h("td", {}) : h("td", { rowspan: 2, class: "num" }, fmt(chart.allowance?.[d] ?? 0, 2))));
+    // The dim and allowance cells span the Min and Max rows, so the Max row has no cells of its own for them.
+    return (["Min", "Max"] as const).map((which, k) => {
+      const cells = [h("td", { class: "muted" }, which), ...b.map((x) => h("td", { class: "num" }, x ? fmt(x[k], 2) : "–"))];
+      return k ? h("tr", { class: "max" }, ...cells)
+        : h("tr", { class: "min" }, h("td", { rowspan: 2, class: "dim" }, label(d)), ...cells,
+          h("td", { rowspan: 2, class: "num" }, fmt(chart.allowance?.[d] ?? 0, 2)));
+    });
   });
   return h("table", { class: "table size-table", "data-testid": "size-table" },
     h("caption", {}, `${chart.name} — ${chart.unit === "in" ? "inches" : chart.unit}`), h("thead", {}, head), h("tbody", {}, ...rows));
