@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from .conftest import SPECTRUM_K
+from .conftest import SCAN_TRUTH, SPECTRUM_K
 
 pytestmark = [pytest.mark.service, pytest.mark.postgres]
 
@@ -73,9 +73,12 @@ def test_fitted_scan_is_a_measured_body_in_template_topology(stack, uploaded):
     body_id = uploaded["scan_up"]["files"][0]["body_id"]
     body = stack.ok("GET", f"/bodies/{body_id}")
     assert body["source"] == "scan" and body["has_mesh"] and body["has_spectrum"]
-    m = stack.ok("GET", f"/bodies/{body_id}/measurements?unit=cm")
-    assert 130 < m["measurements"]["stature"] < 220, m
-    assert 30 < m["measurements"]["thigh_girth"] < 110, m  # the optional girths are measured too
+    m = stack.ok("GET", f"/bodies/{body_id}/measurements?unit=cm")["measurements"]
+    # the fitted body is the scanned one: held to the generating body's own measurements
+    truth = SCAN_TRUTH[uploaded["scan_up"]["files"][0]["filename"]]
+    assert abs(10 * m["stature"] - truth["stature"]) < 20, (m["stature"], truth["stature"])
+    for girth in ("chest_girth", "waist_girth", "hip_girth", "thigh_girth"):  # the optional girths too
+        assert abs(10 * m[girth] - truth[girth]) < 30, (girth, m[girth], truth[girth])
     report = stack.ok("GET", f"/bodies/{body_id}/report")
     assert report, "the fit report is kept with the body"
     glb = stack.ok("GET", f"/bodies/{body_id}/mesh.glb")
