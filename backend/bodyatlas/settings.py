@@ -28,7 +28,10 @@ class Settings(BaseSettings):
     read_requires_key: bool = False
     write_requires_key: bool = False  # the embedded default is local and open; production turns it on
     max_upload_mb: int = 200
-    max_vertices: int = 1_000_000
+    max_upload_files: int = 100  # scan and landmark files in one upload, zip members included
+    max_upload_total_mb: int = 1000  # bytes of one upload once its zips are unpacked
+    max_vertices: int = 1_000_000  # checked from the header / a streaming count before a scan is parsed
+    max_text_mesh_mb: float = 16.0  # ASCII PLY/STL, OBJ, glTF: parsing costs ~200x the size in memory
     max_rows: int = 100_000
     rate_limit_per_minute: int = 0  # per API key (or client address); 0 = off. Compose sets it.
     rate_limit_burst: int | None = None  # bucket size; default a tenth of a minute's requests
@@ -38,6 +41,16 @@ class Settings(BaseSettings):
     # `write_requires_key` is on (production). Keys: `bodyatlas keys create`.
     visibility_timeout: int = 3600  # Redis: seconds before an unacknowledged task (dead worker) is redelivered
     task_max_retries: int = 3  # transient failures (OSError, DB operational errors) are retried this often
+    # Every task ends: a soft limit raises inside it (the job ends FAILURE with the reason), the
+    # hard limit kills its process. A stage whose worker died (kill -9, out of memory, the hard
+    # limit) is started again at most `task_max_deliveries` times in all, then the job ends FAILURE.
+    task_soft_time_limit_s: int = 1800
+    task_time_limit_s: int | None = None  # hard limit; default: the soft limit + 60 s
+    task_max_deliveries: int = 3
+    # The reaper (a thread of each API process) re-queues a stage in flight for longer than the
+    # hard limit + `reaper_grace_s` (its worker is gone) and ends jobs that used up their deliveries.
+    reaper_interval_s: float = 60.0  # 0 = off
+    reaper_grace_s: float = 120.0
     synth_batch: int = 25  # rows synthesised together by one task (the optimiser is batched)
     spectrum_operator: str = "mds"  # default operator and number of eigenvalues of a new dataset
     spectrum_k: int = 300
@@ -47,6 +60,15 @@ class Settings(BaseSettings):
     demo_n: int = 240
     demo_seed: int = 2026
     demo_spectrum_k: int = 50
+
+    @property
+    def resolved_task_time_limit_s(self) -> int:
+        return self.task_time_limit_s or self.task_soft_time_limit_s + 60
+
+    @property
+    def stale_after_s(self) -> float:
+        """A stage in flight this long without a report has lost its worker (the hard limit would have ended it)."""
+        return self.resolved_task_time_limit_s + self.reaper_grace_s
 
     @property
     def resolved_database_url(self) -> str:

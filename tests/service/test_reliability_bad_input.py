@@ -55,6 +55,12 @@ def scan_corpus() -> dict[str, bytes]:
         "over_vertex_limit.ply": _ply(rng.normal(size=(60_000, 3)) * 300, None),
         "zip_bomb.zip": _zip({"bomb.ply": b"\0" * 40_000_000}),
         "traversal.zip": _zip({"../../escape.ply": good_ply, "/abs/escape2.ply": good_ply}),
+        # text meshes cost ~20-80x their size while parsed: over BODYATLAS_MAX_TEXT_MESH_MB they never reach the parser
+        "ascii_over_text_limit.ply": trimesh.Trimesh(rng.normal(size=(40_000, 3)) * 300,
+                                                     rng.integers(0, 40_000, size=(40_000, 3)),
+                                                     process=False).export(file_type="ply", encoding="ascii"),
+        "many_members.zip": _zip({f"m{i}.ply": good_ply for i in range(150)}),  # over 100 files in one upload
+        "landmarks_bomb.zip": _zip({"x.landmarks.json": b" " * 30_000_000}),  # 30 MB of JSON in 30 kB
         "header_lies.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 999999999\nproperty float x\n"
                            b"property float y\nproperty float z\nend_header\n" + struct.pack("<3f", 1, 2, 3),
     }
@@ -75,7 +81,7 @@ def strict_api(redis_url, tmp_path_factory):
     data = tmp_path_factory.mktemp("bad-input")
     _flush_redis()
     svc = Services(service_env(data, None, BODYATLAS_MAX_UPLOAD_MB=20, BODYATLAS_MAX_VERTICES=50_000,
-                               BODYATLAS_MAX_ROWS=50), data)
+                               BODYATLAS_MAX_ROWS=50, BODYATLAS_MAX_TEXT_MESH_MB=1), data)
     svc.start_api()
     svc.start_worker(concurrency=1)
     yield svc
@@ -107,8 +113,11 @@ def test_bad_scans_and_tables_are_refused_and_nothing_stored_is_lost(strict_api,
         assert job["error"] and "Traceback" not in job["error"], job
     for name in corpus:
         assert any(k.endswith(name) or name.split(".")[0] in k for k in outcome), f"no result for {name}: {outcome}"
-    bomb = [v for k, v in outcome.items() if "bomb" in k]
+    bomb = [v for k, v in outcome.items() if "zip_bomb" in k]
     assert bomb and all("limit" in v for v in bomb), bomb
+    assert "over the 1 MB limit for text meshes" in outcome["ascii_over_text_limit.ply"], outcome
+    assert "at most 100" in outcome["many_members.zip"], outcome
+    assert "over 1000 kB" in outcome["landmarks_bomb.zip:x.landmarks.json"], outcome
     print("\n".join(f"{k}: {v[:110]}" for k, v in sorted(outcome.items())))
 
     # Tables: a 4xx with a message, or per-row reasons inside an accepted upload.

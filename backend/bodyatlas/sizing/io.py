@@ -194,13 +194,34 @@ def chart_to_csv(chart: SizeChart, unit: str | None = None) -> str:
     return buf.getvalue()
 
 
+def split_min_max(label: str) -> tuple[str, str]:
+    """'chest (min)', 'chest_max', 'Chest [Max]' -> ('chest', 'min'|'max'); any other label -> (label, 'both').
+
+    A scan from the end in linear time (a regex with nested whitespace runs was cubic in them).
+    """
+    s = label.strip()
+    if s[-1:] in (")", "]"):
+        s = s[:-1].rstrip()
+    which = s[-3:].lower()
+    if which not in ("min", "max"):
+        return label, "both"
+    rest = s[:-3].rstrip()
+    if rest[-1:] in ("(", "["):
+        rest = rest[:-1]
+    end = len(rest)
+    while end and (rest[end - 1].isspace() or rest[end - 1] == "_"):
+        end -= 1
+    return (rest[:end], which) if rest[:end].strip() else (label, "both")
+
+
 def _canonical_dim(text: str) -> str:
     t = re.sub(r"\s+", " ", text.strip().lower().replace("_", " ")).strip(" :")
     if t.replace(" ", "_") in CANONICAL_MEASUREMENTS:
         return t.replace(" ", "_")
     if t in DIM_ALIASES:
         return DIM_ALIASES[t]
-    raise ValueError(f"unknown dim {text.strip()!r} in the chart CSV: use canonical names "
+    shown = text.strip() if len(text.strip()) <= 60 else text.strip()[:60] + "..."
+    raise ValueError(f"unknown dim {shown!r} in the chart CSV: use canonical names "
                      f"({', '.join(CANONICAL_MEASUREMENTS)}) or Neck, Sleeve, Chest, Waist, Hip")
 
 
@@ -217,7 +238,10 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
         if s.startswith("#") or not s.strip(", "):
             continue
         body_lines.append(line)
-    rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO("\n".join(body_lines)))]
+    try:
+        rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO("\n".join(body_lines)))]
+    except csv.Error as exc:  # e.g. a cell over the csv module's field limit (131,072 characters)
+        raise ValueError(f"the chart CSV cannot be read: {exc}") from None
     rows = [r for r in rows if any(r) and not r[0].startswith("#") and not r[0].lower().startswith(("% ", "%outl"))]
     if not rows:
         raise ValueError("the chart CSV is empty: it needs a header row of size labels and rows of min/max values")
@@ -258,11 +282,8 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
             which = r[1].lower()
             dim = current
         else:
-            m = re.match(r"^(.*?)[\s_]*[\(\[]?\s*(min|max)\s*[\)\]]?\s*$", r[0], re.I)
-            if m and m.group(1).strip():
-                dim, which = _canonical_dim(m.group(1)), m.group(2).lower()
-            else:
-                dim, which = _canonical_dim(r[0]), "both"
+            name, which = split_min_max(r[0])
+            dim = _canonical_dim(name)
         vals = r[start:]
         a = None
         if allow_col is not None:

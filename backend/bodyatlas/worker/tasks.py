@@ -34,6 +34,7 @@ from bodyatlas.settings import get_settings
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository
 from bodyatlas.worker.app import celery_app
+from bodyatlas.worker.meshcheck import check_scan_file
 from bodyatlas.worker.context import JobReporter, blobs, bodies_repo, session, store
 
 TRANSIENT = (OSError, OperationalError, InterfaceError)
@@ -260,6 +261,8 @@ def _fit(body: Body, progress) -> dict:
     with tempfile.TemporaryDirectory(prefix="bodyatlas-fit-") as tmp:
         path = Path(tmp) / f"{(body.name and Path(body.name).stem) or 'scan'}{suffix}"
         path.write_bytes(blobs().get(body.input_key))
+        settings = get_settings()
+        check_scan_file(path, body.input_format or "ply", settings.max_vertices, settings.max_text_mesh_mb)
         scan = load_scan(path)
     progress(0.05, "fitting the body model and refining")
     result = fit_scan(scan, landmarks=options.get("landmarks"), gender=body.gender, unit=options.get("unit", "auto"))

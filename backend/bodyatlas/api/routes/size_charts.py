@@ -3,12 +3,15 @@
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from bodyatlas.api.auth import read_only
 from bodyatlas.api.deps import PageParams, db_session, page_params, session_maker
 from bodyatlas.api.schemas import (ErrorOut, EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
                                    SizeChartIn, SizeChartOut, Unit)
 from bodyatlas.api.services import charts as service
+
+CHART_CSV_MAX_BYTES = 1_000_000
 
 router = APIRouter(prefix="/size-charts", tags=["size-charts"],
                    responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}, 422: {"model": ErrorOut}})
@@ -32,10 +35,16 @@ def create_chart(chart: SizeChartIn, s: Session = Depends(db_session)):
 async def import_chart_csv(request: Request, unit: Unit | None = None, name: str | None = None,
                            s: Session = Depends(db_session)):
     """Store a chart from CSV in the layout of the seed's Tables 4-6 (rows: dims' min and max; columns: sizes)."""
-    text = (await request.body()).decode("utf-8-sig", errors="replace")
+    buf = bytearray()
+    async for chunk in request.stream():  # a chart is a few kB: refuse a large body while it arrives
+        buf += chunk
+        if len(buf) > CHART_CSV_MAX_BYTES:
+            raise ValueError(f"the chart CSV is over {CHART_CSV_MAX_BYTES // 1000} kB: a size chart is a few kB")
+    text = bytes(buf).decode("utf-8-sig", errors="replace")
     if not text.strip():
         raise ValueError("the chart CSV is empty")
-    return service.create_chart_csv(s, text, unit, name)
+    # parsing and the store write run in a thread: the event loop keeps serving other requests
+    return await run_in_threadpool(service.create_chart_csv, s, text, unit, name)
 
 
 @router.get("/{chart_id}", response_model=SizeChartOut)

@@ -44,7 +44,9 @@ async def upload_measurements(dataset_id: str, request: Request,
 
     Answers a report per row: accepted (with its body and job) or the reason it was skipped.
     """
-    ds = datasets_service.get_dataset(s, dataset_id)
+    from starlette.concurrency import run_in_threadpool
+
+    ds = await run_in_threadpool(datasets_service.get_dataset, s, dataset_id)  # a store read: off the event loop
     ctype = request.headers.get("content-type", "")
     limit = settings.max_upload_mb * 1_000_000
     if ctype.startswith("multipart/form-data"):
@@ -62,8 +64,6 @@ async def upload_measurements(dataset_id: str, request: Request,
         data = bytes(buf)
     if not data.strip():
         raise ValueError("the CSV is empty")
-    from starlette.concurrency import run_in_threadpool
-
     return await run_in_threadpool(service.upload_measurements, s, ds, data, settings, unit)
 
 

@@ -6,8 +6,10 @@ answer lists a result per file or per row (accepted, or the reason it was not).
 
 from __future__ import annotations
 
+import csv
 import json
 import zipfile
+import zlib
 from pathlib import PurePosixPath
 from typing import BinaryIO
 
@@ -23,6 +25,7 @@ from bodyatlas.store.models import Analysis, Dataset, Job
 
 SCAN_FORMATS = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".glb": "glb", ".gltf": "gltf"}
 _CHUNK = 1 << 20
+LANDMARKS_MAX_BYTES = 1_000_000  # a landmarks file is a few hundred bytes
 
 
 def _chunks(f: BinaryIO):
@@ -39,12 +42,35 @@ def _landmarks(data: bytes, name: str) -> dict:
     return lm
 
 
+def _read_capped(f: BinaryIO, cap: int, name: str) -> bytes:
+    data = f.read(cap + 1)
+    if len(data) > cap:
+        raise ValueError(f"{name} is over {cap // 1000} kB: a landmarks file is a few hundred bytes")
+    return data
+
+
+def _zip_refusal(z: zipfile.ZipFile, name: str, settings: Settings, files_so_far: int) -> str | None:
+    """Why a zip is refused whole, from its directory alone (nothing is decompressed to decide)."""
+    members = [i for i in z.infolist() if not i.is_dir()]
+    if files_so_far + len(members) > settings.max_upload_files:
+        return (f"{name} holds {len(members)} files: an upload takes at most {settings.max_upload_files} "
+                "(BODYATLAS_MAX_UPLOAD_FILES)")
+    total = sum(i.file_size for i in members)
+    if total > settings.max_upload_total_mb * 1_000_000:
+        return (f"{name} unpacks to {total / 1e6:.0f} MB: an upload takes at most {settings.max_upload_total_mb} MB "
+                "(BODYATLAS_MAX_UPLOAD_TOTAL_MB)")
+    return None
+
+
 def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blobs: FolderBlobStore,
                  settings: Settings, gender: str | None = None, unit: str = "auto") -> ScanUploadOut:
     """Store each scan (a zip is opened and each mesh inside taken) and queue its pipeline.
 
     A `NAME.landmarks.json` beside `NAME.ply` (as another file or inside the zip) gives
-    that scan's landmarks.
+    that scan's landmarks. Bounds, checked on the zip's directory before anything is
+    decompressed: at most `max_upload_files` files and `max_upload_total_mb` unpacked per
+    upload, each scan at most `max_upload_mb`, each landmarks file at most 1 MB (reads are
+    also cut at the sizes the directory declares, so a lying directory gains nothing).
     """
     require_kind(ds, "scans")
     limit = settings.max_upload_mb * 1_000_000
@@ -52,30 +78,46 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
     landmarks: dict[str, dict] = {}
     results: list[FileResult] = []
     zips = []
+    n_files = 0
+    if len(files) > settings.max_upload_files:
+        raise ValueError(f"{len(files)} files in one upload: at most {settings.max_upload_files} "
+                         "(BODYATLAS_MAX_UPLOAD_FILES)")
     for filename, f in files:
         name = PurePosixPath(filename or "upload").name
         suffix = PurePosixPath(name.lower()).suffix
         if name.lower().endswith(".landmarks.json"):
+            n_files += 1
             try:
-                landmarks[name[: -len(".landmarks.json")].lower()] = _landmarks(f.read(limit), name)
+                landmarks[name[: -len(".landmarks.json")].lower()] = _landmarks(
+                    _read_capped(f, LANDMARKS_MAX_BYTES, name), name)
             except ValueError as exc:
                 results.append(FileResult(filename=name, accepted=False, error=str(exc)))
         elif suffix == ".zip":
             try:
                 z = zipfile.ZipFile(f)
-            except zipfile.BadZipFile:
+            except (zipfile.BadZipFile, ValueError, OSError):
                 results.append(FileResult(filename=name, accepted=False, error=f"{name} is not a valid zip file"))
                 continue
             zips.append(z)
+            refusal = _zip_refusal(z, name, settings, n_files)
+            if refusal:
+                results.append(FileResult(filename=name, accepted=False, error=refusal))
+                continue
             for info in z.infolist():
                 if info.is_dir() or PurePosixPath(info.filename).name.startswith("."):
                     continue
+                n_files += 1
                 inner = PurePosixPath(info.filename).name
                 shown = f"{name}:{info.filename}"
                 if inner.lower().endswith(".landmarks.json"):
                     try:
-                        landmarks[inner[: -len(".landmarks.json")].lower()] = _landmarks(z.read(info), shown)
-                    except ValueError as exc:
+                        if info.file_size > LANDMARKS_MAX_BYTES:
+                            raise ValueError(f"{shown} is over {LANDMARKS_MAX_BYTES // 1000} kB: a landmarks file "
+                                             "is a few hundred bytes")
+                        with z.open(info) as member:
+                            landmarks[inner[: -len(".landmarks.json")].lower()] = _landmarks(
+                                _read_capped(member, LANDMARKS_MAX_BYTES, shown), shown)
+                    except (ValueError, zipfile.BadZipFile, NotImplementedError, RuntimeError) as exc:
                         results.append(FileResult(filename=shown, accepted=False, error=str(exc)))
                 elif info.file_size > limit:
                     results.append(FileResult(filename=shown, accepted=False, bytes=info.file_size,
@@ -84,9 +126,14 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
                 else:
                     entries.append((shown, (lambda z=z, info=info: z.open(info))))
         else:
+            n_files += 1
             entries.append((name, (lambda f=f: f)))
+    if n_files > settings.max_upload_files:
+        raise ValueError(f"{n_files} files in one upload: at most {settings.max_upload_files} "
+                         "(BODYATLAS_MAX_UPLOAD_FILES)")
 
     created: list[tuple[str, str, str]] = []
+    total_bytes = 0
     for shown, opener in entries:
         inner = shown.rsplit(":", 1)[-1].rsplit("/", 1)[-1]
         fmt = SCAN_FORMATS.get(PurePosixPath(inner.lower()).suffix)
@@ -95,13 +142,19 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
                                       error=f"{inner}: not a scan format (use {', '.join(sorted(SCAN_FORMATS))}, "
                                             "or a zip of them)"))
             continue
+        left = settings.max_upload_total_mb * 1_000_000 - total_bytes
         try:
             with opener() as stream:
-                key, size = blobs.put_stream(_chunks(stream), max_bytes=limit)
+                key, size = blobs.put_stream(_chunks(stream), max_bytes=min(limit, left))
         except BlobTooLarge:
-            results.append(FileResult(filename=shown, accepted=False,
-                                      error=f"{inner} is over the {settings.max_upload_mb} MB limit"))
+            why = (f"over the {settings.max_upload_mb} MB limit" if left >= limit else
+                   f"past the {settings.max_upload_total_mb} MB total of one upload")
+            results.append(FileResult(filename=shown, accepted=False, error=f"{inner} is {why}"))
             continue
+        except (zipfile.BadZipFile, NotImplementedError, RuntimeError, EOFError, zlib.error) as exc:
+            results.append(FileResult(filename=shown, accepted=False, error=f"{inner} could not be unzipped ({exc})"))
+            continue
+        total_bytes += size
         if size == 0:
             results.append(FileResult(filename=shown, accepted=False, error=f"{inner} is empty"))
             continue
@@ -128,7 +181,10 @@ def upload_measurements(s: Session, ds: Dataset, data: bytes, settings: Settings
 
     require_kind(ds, "measurements")
     require_core("bodyatlas.body.synthesis", "synthesis from measurements", 3)
-    table = read_population_table(data, unit=unit, max_rows=settings.max_rows)
+    try:
+        table = read_population_table(data, unit=unit, max_rows=settings.max_rows)
+    except csv.Error as exc:  # e.g. a cell over the csv module's field limit (131,072 characters)
+        raise ValueError(f"the CSV cannot be read: {exc}") from None
     rows: list[RowResult] = [RowResult(row=sk.row, accepted=False, reason=sk.reason) for sk in table.skipped]
     created = []
     names = list(table.values)
