@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from pathlib import Path
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -48,6 +49,24 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "; ".join(parts) or "invalid request"
 
 
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]
+
+
+def raised_by_bodyatlas(exc: BaseException) -> bool:
+    """True when the innermost Python frame that raised `exc` is BodyAtlas code.
+
+    BodyAtlas raises ValueError with a sentence for bad input (the core's convention); a
+    ValueError thrown from inside a library is not a statement about the input and must
+    not pass for one (422): it is an internal error (500).
+    """
+    tb, last = exc.__traceback__, None
+    while tb is not None:
+        last, tb = tb, tb.tb_next
+    if last is None:
+        return True  # raised without a traceback: constructed and raised by our own code
+    return Path(last.tb_frame.f_code.co_filename).resolve().is_relative_to(_PACKAGE_DIR)
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServiceError)
     async def _service_error(_req: Request, exc: ServiceError):
@@ -55,6 +74,10 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ValueError)
     async def _value_error(_req: Request, exc: ValueError):
+        if not raised_by_bodyatlas(exc):  # numpy, scipy, a driver...: a bug or a fault, not the user's input
+            log.error("unexpected error", exc_info=exc)
+            return JSONResponse({"detail": f"internal error ({type(exc).__name__}); see the server log"},
+                                status_code=500)
         return JSONResponse({"detail": str(exc) or "invalid input"}, status_code=422)
 
     @app.exception_handler(FileNotFoundError)
@@ -93,7 +116,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 start_demo_if_first_start(settings)
             except Exception as exc:  # noqa: BLE001 - the demo is a convenience: never keep the API down
                 log.warning("bodyatlas: the first-start demo could not be queued: %s", exc)
+        reaper = None
+        if settings.reaper_interval_s > 0:
+            from bodyatlas.worker.reaper import Reaper
+
+            reaper = Reaper(settings).start()
         yield
+        if reaper is not None:
+            reaper.stop()
 
     app = FastAPI(title="BodyAtlas", version=__version__, lifespan=lifespan,
                   description="Anthropometric population analysis: bodies in one template topology, "

@@ -108,6 +108,9 @@ class Job(Base):
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)  # last report
+    # stage -> starts without an orderly exit (the worker died in them); 0 once the stage has ended
+    deliveries: Mapped[dict | None] = mapped_column(JSON, nullable=True)
 
 
 class Analysis(Base):

@@ -91,10 +91,37 @@ class BodyRepository(_Repo):
         return int(self.s.scalar(select(func.count()).select_from(Body).where(Body.dataset_id == dataset_id)
                                  .where(Body.state.not_in(TERMINAL_BODY_STATES))) or 0)
 
+    def blob_keys(self, dataset_id: str) -> set[str]:
+        """Every blob key (scan, mesh, spectrum) a body of the dataset points at."""
+        rows = self.s.execute(select(Body.input_key, Body.mesh_key, Body.spectrum_key)
+                              .where(Body.dataset_id == dataset_id))
+        return {k for row in rows for k in row if k}
+
+    def referenced(self, keys: set[str]) -> set[str]:
+        """The keys among `keys` that some body row still points at (blobs are content-addressed: shared)."""
+        if not keys:
+            return set()
+        found: set[str] = set()
+        for col in (Body.input_key, Body.mesh_key, Body.spectrum_key):
+            found |= set(self.s.scalars(select(col).where(col.in_(list(keys)))))
+        return found
+
     def delete_representatives(self, dataset_id: str, analysis_id: str) -> None:
         self.s.execute(delete(Body).where(Body.dataset_id == dataset_id, Body.source == "representative",
                                           Body.parent_id == analysis_id))
         self.s.commit()
+
+
+def erase_unreferenced(s: Session, keys: set[str], blobs) -> int:
+    """Erase the blobs among `keys` that no body row points at any more; returns how many.
+
+    Blobs are content-addressed, so two bodies with the same bytes share one: it stays
+    while either row exists.
+    """
+    orphans = set(keys) - BodyRepository(s).referenced(set(keys))
+    for key in orphans:
+        blobs.delete(key)
+    return len(orphans)
 
 
 class JobRepository(_Repo):
@@ -127,6 +154,7 @@ class JobRepository(_Repo):
             job.started_at = utcnow()
         if fields.get("state") in TERMINAL_JOB_STATES:
             job.finished_at = utcnow()
+        job.heartbeat_at = utcnow()
         for k, v in fields.items():
             setattr(job, k, v)
         self.s.commit()

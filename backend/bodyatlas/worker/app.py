@@ -34,6 +34,8 @@ def make_celery() -> Celery:
         broker_connection_retry_on_startup=True,
         task_default_queue="light",
         task_routes={"bodyatlas.heavy.*": {"queue": "heavy"}, "bodyatlas.light.*": {"queue": "light"}},
+        task_soft_time_limit=s.task_soft_time_limit_s,  # SoftTimeLimitExceeded inside the task: FAILURE with the reason
+        task_time_limit=s.resolved_task_time_limit_s,  # the process is killed; the reaper ends or re-queues the job
     )
     if s.embedded:
         folder = s.broker_folder
@@ -47,7 +49,6 @@ def make_celery() -> Celery:
             "store_processed": False,
         }
     else:
-        # Redelivery of unacknowledged tasks after a worker dies (Redis visibility timeout).
         # Redelivery of unacknowledged tasks after a worker dies (Redis visibility timeout): a task
         # running longer than this is handed to a second worker too, which the idempotent stages tolerate.
         conf["broker_transport_options"] = {"visibility_timeout": s.visibility_timeout}

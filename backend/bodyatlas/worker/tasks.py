@@ -18,26 +18,30 @@ seconds until they are. The core is imported inside tasks, so importing this mod
 
 from __future__ import annotations
 
+import contextlib
 import io
+import logging
+import re
 import tempfile
 import time
-import traceback
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
 from celery import chain, chord, group
+from celery.exceptions import SoftTimeLimitExceeded
 from sqlalchemy import or_, select, update
 from sqlalchemy.exc import InterfaceError, OperationalError
 
 from bodyatlas.settings import get_settings
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, SizeChartRow, utcnow
-from bodyatlas.store.repositories import BodyRepository, JobRepository
+from bodyatlas.store.repositories import BodyRepository, JobRepository, erase_unreferenced
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.meshcheck import check_scan_file
 from bodyatlas.worker.context import JobReporter, blobs, bodies_repo, session, store
 
 TRANSIENT = (OSError, OperationalError, InterfaceError)
+log = logging.getLogger("bodyatlas.worker")
 CLAIM_TIMEOUT = timedelta(minutes=15)  # a batch claim older than this is presumed dead (its worker was killed)
 
 # Progress share of each stage, per body source: (stage, start, end) on the job's 0-1 scale.
@@ -167,6 +171,59 @@ def _fail(body_id: str, job_id: str, stage: str, message: str, detail: str | Non
         JobRepository(s).update(job_id, state="FAILURE", error=message, message=detail, stage=stage)
 
 
+_ABS_PATH = re.compile(r"(?<![\w.])/(?:[\w.@+-]+/)+([\w.@+-]+)")
+
+
+def public_error(stage: str, exc: BaseException) -> str:
+    """What a job shows of an error: a ValueError's sentence (bad input), else only the error's kind.
+
+    Server paths are reduced to their last part; the traceback goes to the worker's log only.
+    """
+    if isinstance(exc, SoftTimeLimitExceeded):
+        return (f"{stage}: took longer than the {get_settings().task_soft_time_limit_s} s time limit "
+                "(BODYATLAS_TASK_SOFT_TIME_LIMIT_S)")
+    if isinstance(exc, ValueError):
+        text = str(exc) or type(exc).__name__
+    else:
+        text = f"internal error ({type(exc).__name__}); the worker's log has the details"
+    return f"{stage}: {_ABS_PATH.sub(lambda m: m.group(1), text)}"[:2000]
+
+
+class DeliveriesExhausted(RuntimeError):
+    pass
+
+
+@contextlib.contextmanager
+def in_flight(job_id: str, stage: str):
+    """Mark `stage` of the job as running; any orderly exit (success, failure, retry) clears the mark.
+
+    A mark left behind means the worker died in the stage (kill -9, out of memory, the hard
+    time limit). Each start counts such deaths; the start after `task_max_deliveries` of
+    them raises DeliveriesExhausted instead of running the stage again (a task that kills
+    its worker is not redelivered forever). The reaper reads the mark too.
+    """
+    cap = get_settings().task_max_deliveries
+    with store() as s:
+        job = s.get(Job, job_id)
+        if job is not None:
+            died = int((job.deliveries or {}).get(stage, 0))
+            if died >= cap:
+                raise DeliveriesExhausted(f"{stage}: its worker died {died} times running it (killed, out of memory "
+                                          f"or past the {get_settings().resolved_task_time_limit_s} s hard time "
+                                          "limit); not started again (BODYATLAS_TASK_MAX_DELIVERIES)")
+            JobRepository(s).update(job_id, deliveries={**(job.deliveries or {}), stage: died + 1})
+    try:
+        yield
+    finally:
+        try:
+            with store() as s:
+                job = s.get(Job, job_id)
+                if job is not None:
+                    JobRepository(s).update(job_id, deliveries={**(job.deliveries or {}), stage: 0})
+        except TRANSIENT as exc:  # the store is down: the mark stays, and the reaper may start the stage again
+            log.warning("could not clear the in-flight mark of job %s (%s)", job_id, exc)
+
+
 def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
     """Run `work(body, progress)` as one stage of a body's chain, with the service's rules.
 
@@ -177,7 +234,7 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
         body, job = s.get(Body, body_id), s.get(Job, job_id)
         if body is None or job is None:  # the dataset was deleted meanwhile
             return {"body_id": body_id, "stage": stage, "skipped": "deleted"}
-        if job.state == "REVOKED" or body.state in ("FAILURE", "CANCELLED"):
+        if job.state in ("REVOKED", "FAILURE") or body.state in ("FAILURE", "CANCELLED"):
             return {"body_id": body_id, "stage": stage, "skipped": body.state.lower()}
         lo, hi, last = _range(body.source, stage)
         if _stage_done(body, stage):
@@ -188,7 +245,15 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
         BodyRepository(s).update(body_id, state="RUNNING", stage=stage)
         JobRepository(s).update(job_id, state="STARTED", stage=stage, progress=max(job.progress, lo),
                                 message=f"{stage}: started", attempts=job.attempts + 1)
+    try:
+        with in_flight(job_id, stage):
+            return _run_work(task, stage, body_id, job_id, work, lo, hi, last)
+    except DeliveriesExhausted as exc:
+        _fail(body_id, job_id, stage, str(exc))
+        return {"body_id": body_id, "stage": stage, "ok": False}
 
+
+def _run_work(task, stage, body_id, job_id, work, lo, hi, last) -> dict:
     reporter = JobReporter(job_id)
 
     def progress(fraction: float, message: str | None = None) -> None:
@@ -201,9 +266,11 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
         fields = work(body, progress)
     except TRANSIENT as exc:
         if task.request.retries < task.max_retries:
-            reporter.update(message=f"{stage}: transient error, retrying ({type(exc).__name__}: {exc})")
+            reporter.update(message=f"{stage}: transient error, retrying ({type(exc).__name__})")
             raise task.retry(exc=exc, countdown=min(2 ** task.request.retries, 30))
-        _fail(body_id, job_id, stage, f"{stage} failed after {task.max_retries} retries: {type(exc).__name__}: {exc}")
+        log.exception("%s of body %s failed after %s retries", stage, body_id, task.max_retries)
+        _fail(body_id, job_id, stage, f"{stage} failed after {task.max_retries} retries: "
+                                      f"{public_error(stage, exc).split(': ', 1)[1]}")
         return {"body_id": body_id, "stage": stage, "ok": False}
     except RetryLater as wait:
         raise task.retry(countdown=wait.countdown, max_retries=None)
@@ -211,11 +278,14 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
         _fail(body_id, job_id, stage, str(exc))
         return {"body_id": body_id, "stage": stage, "ok": False}
     except Exception as exc:  # the error is kept with the job and the body; the worker lives on
-        _fail(body_id, job_id, stage, f"{stage}: {exc}" if isinstance(exc, ValueError) else
-              f"{stage}: {type(exc).__name__}: {exc}", traceback.format_exc(limit=4))
+        log.exception("%s of body %s failed", stage, body_id)
+        _fail(body_id, job_id, stage, public_error(stage, exc))
         return {"body_id": body_id, "stage": stage, "ok": False}
     seconds = time.perf_counter() - t0
     with store() as s:
+        if s.get(Body, body_id) is None:  # the dataset was deleted while the stage ran: erase what it stored
+            erase_unreferenced(s, {v for k, v in (fields or {}).items() if k.endswith("_key") and v}, blobs())
+            return {"body_id": body_id, "stage": stage, "skipped": "deleted"}
         if fields:
             BodyRepository(s).update(body_id, **fields)
         JobRepository(s).add_timing(job_id, stage, seconds)
@@ -475,50 +545,67 @@ def _enrich(body: Body, progress) -> dict:
 @celery_app.task(name="bodyatlas.heavy.generate_demo_body", bind=True)
 def generate_demo_body(self, job_id: str, body_id: str, seed: int) -> dict:
     """Generate one plausible adult body with the body model and store it as a PLY blob."""
+    job = JobReporter(job_id)
+    job.update(state="STARTED", stage="generate", progress=0.05, message="loading the body model",
+               attempts=self.request.retries + 1)
+    try:
+        with in_flight(job_id, "generate"):
+            return _generate_demo_body(job, job_id, body_id, seed)
+    except Exception as exc:  # the error is kept with the job and the body; the worker lives on
+        log.exception("the demo body %s failed", body_id)
+        msg = str(exc) if isinstance(exc, DeliveriesExhausted) else public_error("generate", exc)
+        with store() as s:
+            bodies_repo(s).update(body_id, state="FAILURE", error=msg)
+        job.update(state="FAILURE", error=msg)
+        raise
+
+
+def _generate_demo_body(job, job_id: str, body_id: str, seed: int) -> dict:
     from bodyatlas.body.export import export_mesh
     from bodyatlas.body.model import random_phenotype, rest_vertices
 
-    job = JobReporter(job_id)
-    job.update(state="STARTED", progress=0.05, message="loading the body model", attempts=self.request.retries + 1)
-    try:
-        template = _template()
-        phenotype = random_phenotype(np.random.default_rng(seed))
-        job.progress(0.4, "generating the body")
-        vertices = rest_vertices(phenotype)
-        job.progress(0.8, "storing the mesh")
-        key = blobs().put(export_mesh(vertices, template.faces, "ply"))
-        with store() as s:
-            bodies_repo(s).update(body_id, mesh_key=key, state="SUCCESS", stage="done", params={"phenotype": phenotype},
-                                  gender="female" if phenotype["gender"] >= 0.5 else "male")  # Anny: 0 = male, 1 = female
-        job.update(state="SUCCESS", progress=1.0, message="done")
-        return {"body_id": body_id, "mesh_key": key}
-    except Exception as exc:  # the error is kept with the job and the body; the worker lives on
-        with store() as s:
-            bodies_repo(s).update(body_id, state="FAILURE", error=str(exc))
-        job.update(state="FAILURE", error=f"{type(exc).__name__}: {exc}", message=traceback.format_exc(limit=3))
-        raise
+    template = _template()
+    phenotype = random_phenotype(np.random.default_rng(seed))
+    job.progress(0.4, "generating the body")
+    vertices = rest_vertices(phenotype)
+    job.progress(0.8, "storing the mesh")
+    key = blobs().put(export_mesh(vertices, template.faces, "ply"))
+    with store() as s:
+        bodies_repo(s).update(body_id, mesh_key=key, state="SUCCESS", stage="done", params={"phenotype": phenotype},
+                              gender="female" if phenotype["gender"] >= 0.5 else "male")  # Anny: 0 = male, 1 = female
+    job.update(state="SUCCESS", progress=1.0, stage="done", message="done")
+    return {"body_id": body_id, "mesh_key": key}
 
 
 # ---- per-dataset work -----------------------------------------------------------------
 @celery_app.task(name="bodyatlas.heavy.analysis", max_retries=_max_retries(), **_RETRY)
 def run_analysis(self, analysis_id: str, job_id: str) -> dict:
-    from bodyatlas.worker import analysis as analysis_mod
-
     job = JobReporter(job_id)
     with store() as s:
         a = s.get(Analysis, analysis_id)
         j = s.get(Job, job_id)
         if a is None or j is None:
             return {"analysis_id": analysis_id, "skipped": "deleted"}
-        if j.state == "REVOKED" or a.state in ("SUCCESS", "FAILURE"):
+        if j.state in ("REVOKED", "FAILURE") or a.state in ("SUCCESS", "FAILURE"):
             return {"analysis_id": analysis_id, "skipped": a.state.lower()}
         waiting = BodyRepository(s).n_unfinished(a.dataset_id)
         dataset_id, params = a.dataset_id, dict(a.params)
     if waiting:
         job.update(state="STARTED", stage="waiting", message=f"waiting for {waiting} bodies to finish")
         raise self.retry(countdown=5, max_retries=None)
+    try:
+        with in_flight(job_id, "analysis"):
+            return _run_analysis(self, analysis_id, job_id, dataset_id, params)
+    except DeliveriesExhausted as exc:
+        return _analysis_failed(analysis_id, job_id, str(exc))
+
+
+def _run_analysis(task, analysis_id: str, job_id: str, dataset_id: str, params: dict) -> dict:
+    from bodyatlas.worker import analysis as analysis_mod
+
+    job = JobReporter(job_id)
     job.update(state="STARTED", stage="analysis", progress=0.05, message="loading the population",
-               attempts=(self.request.retries or 0) + 1)
+               attempts=(task.request.retries or 0) + 1)
     with store() as s:
         s.execute(update(Analysis).where(Analysis.id == analysis_id).values(state="RUNNING"))
         s.commit()
@@ -526,14 +613,15 @@ def run_analysis(self, analysis_id: str, job_id: str) -> dict:
     try:
         result = analysis_mod.analyse_dataset(dataset_id, analysis_id, params, job.progress)
     except TRANSIENT as exc:
-        if self.request.retries < self.max_retries:
-            raise self.retry(exc=exc, countdown=5)
-        return _analysis_failed(analysis_id, job_id, f"{type(exc).__name__}: {exc}")
+        if task.request.retries < task.max_retries:
+            raise task.retry(exc=exc, countdown=5)
+        log.exception("analysis %s failed", analysis_id)
+        return _analysis_failed(analysis_id, job_id, public_error("analysis", exc))
     except CoreMissing as exc:
         return _analysis_failed(analysis_id, job_id, str(exc))
     except Exception as exc:
-        msg = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
-        return _analysis_failed(analysis_id, job_id, msg, traceback.format_exc(limit=4))
+        log.exception("analysis %s failed", analysis_id)
+        return _analysis_failed(analysis_id, job_id, public_error("analysis", exc))
     seconds = time.perf_counter() - t0
     with store() as s:
         s.execute(update(Analysis).where(Analysis.id == analysis_id)
@@ -562,8 +650,17 @@ def optimize_chart(self, job_id: str, request: dict) -> dict:
         j = s.get(Job, job_id)
         if j is None or j.state in ("REVOKED", "SUCCESS"):
             return {"job_id": job_id, "skipped": True}
+    try:
+        with in_flight(job_id, "optimize"):
+            return _optimize(self, job, job_id, request)
+    except DeliveriesExhausted as exc:
+        job.update(state="FAILURE", error=str(exc))
+        return {"job_id": job_id, "ok": False}
+
+
+def _optimize(task, job, job_id: str, request: dict) -> dict:
     job.update(state="STARTED", stage="optimize", progress=0.05, message="loading the population",
-               attempts=(self.request.retries or 0) + 1)
+               attempts=(task.request.retries or 0) + 1)
     try:
         from bodyatlas.api.services.charts import dataset_population
         from bodyatlas.sizing.optimize import optimize_chart as optimise
@@ -586,10 +683,11 @@ def optimize_chart(self, job_id: str, request: dict) -> dict:
                                     chart_id=job_id, result={"chart_id": job_id, "n": len(ids)})
         return {"chart_id": job_id}
     except TRANSIENT as exc:
-        if self.request.retries < self.max_retries:
-            raise self.retry(exc=exc, countdown=5)
-        job.update(state="FAILURE", error=f"{type(exc).__name__}: {exc}")
+        if task.request.retries < task.max_retries:
+            raise task.retry(exc=exc, countdown=5)
+        log.exception("chart optimisation %s failed", job_id)
+        job.update(state="FAILURE", error=public_error("optimize", exc))
     except Exception as exc:
-        job.update(state="FAILURE", error=str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}",
-                   message=traceback.format_exc(limit=4))
+        log.exception("chart optimisation %s failed", job_id)
+        job.update(state="FAILURE", error=public_error("optimize", exc))
     return {"job_id": job_id, "ok": False}

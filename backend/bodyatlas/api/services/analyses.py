@@ -12,6 +12,51 @@ from bodyatlas.store.models import Analysis, Dataset
 from bodyatlas.store.repositories import AnalysisRepository, DatasetRepository
 
 
+# The map parameters a request may set, with their bounds: what keeps one analysis within
+# the task time limit on one process. Anything else (n_jobs, verbose, callbacks, metrics...)
+# is refused. (kind, low, high) for numbers, a tuple of choices for words.
+PARAM_BOUNDS: dict[str, tuple] = {
+    "n_neighbors": (int, 2, 200),
+    "perplexity": (float, 2.0, 100.0),
+    "min_dist": (float, 0.0, 1.0),
+    "early_exaggeration": (float, 1.0, 100.0),
+    "learning_rate": (float, 1.0, 10_000.0),
+    "max_iter": (int, 10, 2000),
+    "n_init": (int, 1, 8),
+    "n_cycles": (int, 1, 500),
+    "steps_per_cycle": (int, 1, 100_000),
+    "tol": (float, 1e-12, 1.0),
+    "gamma": (float, 1e-12, 1e12),
+    "epsilon": (float, 1e-12, 1e12),
+    "alpha": (float, 0.0, 1.0),
+    "t": (int, 1, 100),
+    "degree": (int, 1, 5),
+    "landmark_fraction": (float, 0.01, 1.0),
+    "random_state": (int, 0, 2**31 - 1),
+    "kernel": ("linear", "poly", "rbf", "sigmoid", "cosine"),
+    "init": ("pca", "random", "classical_mds"),
+}
+
+
+def check_map_params(method: str, params: dict, accepted: set[str]) -> None:
+    """ValueError unless every parameter is whitelisted, accepted by the method and within its bounds."""
+    for name, value in params.items():
+        bounds = PARAM_BOUNDS.get(name)
+        if bounds is None or name not in accepted:
+            allowed = sorted(n for n in PARAM_BOUNDS if n in accepted)
+            raise ValueError(f"{method} does not take the parameter {name!r} through the API: "
+                             f"use {', '.join(allowed) or 'no parameters'}")
+        if isinstance(bounds[0], str):
+            if value not in bounds:
+                raise ValueError(f"{name} must be one of {', '.join(bounds)}, got {value!r}")
+            continue
+        kind, lo, hi = bounds
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (kind is int and value != int(value)):
+            raise ValueError(f"{name} must be {'an integer' if kind is int else 'a number'}, got {value!r}")
+        if not lo <= value <= hi:  # NaN fails this too
+            raise ValueError(f"{name} must be between {lo:g} and {hi:g}, got {value!r}")
+
+
 def check_params(req: AnalysisCreate) -> None:
     require_core("bodyatlas.manifold.registry", "manifold maps", 6)
     require_core("bodyatlas.population", "clusters and representative bodies", 6)
@@ -20,6 +65,8 @@ def check_params(req: AnalysisCreate) -> None:
     names = _method_names(registry)
     if names and req.method not in names:
         raise ValueError(f"unknown map method {req.method!r}: use one of {', '.join(sorted(names))}")
+    accepted = set(registry.make_embedding(req.method, req.n_components).get_params())
+    check_map_params(req.method, req.params, accepted)
     registry.make_embedding(req.method, req.n_components, **req.params)  # bad parameters: ValueError -> 422
     if req.cluster_method not in ("ward", "kmeans", "gmm"):
         raise ValueError(f"unknown cluster method {req.cluster_method!r}: use ward, kmeans or gmm")

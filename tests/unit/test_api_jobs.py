@@ -1,0 +1,137 @@
+"""Jobs end: bounded analysis parameters, a cap on the deliveries of a stage whose worker died,
+the reaper, and job errors that carry no traceback or server path. (A real worker: tests/service.)"""
+
+import asyncio
+from datetime import timedelta
+
+import httpx
+import pytest
+
+
+@pytest.fixture()
+def env(tmp_path, monkeypatch):
+    """Settings on a temporary store (SQLite), the schema upgraded."""
+    from bodyatlas import settings as settings_mod
+    from bodyatlas.store.db import upgrade
+
+    monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
+    settings_mod.get_settings.cache_clear()
+    upgrade(settings_mod.get_settings().resolved_database_url)
+    yield settings_mod.get_settings()
+    settings_mod.get_settings.cache_clear()
+
+
+def _body_with_job(state="STARTED", stage="fit", deliveries=None, heartbeat_age_s=0.0):
+    from bodyatlas.store.models import Body, Job, utcnow
+    from bodyatlas.worker.context import store
+
+    with store() as s:
+        body = Body(source="scan", state="RUNNING", stage=stage, input_key="0" * 64, input_format="ply")
+        s.add(body)
+        s.flush()
+        job = Job(kind="body_pipeline", body_id=body.id, state=state, stage=stage, deliveries=deliveries,
+                  heartbeat_at=utcnow() - timedelta(seconds=heartbeat_age_s))
+        s.add(job)
+        s.flush()
+        body.job_id = job.id
+        s.commit()
+        return body.id, job.id
+
+
+def _job(job_id):
+    from bodyatlas.store.models import Job
+    from bodyatlas.worker.context import store
+
+    with store() as s:
+        j = s.get(Job, job_id)
+        s.expunge(j)
+        return j
+
+
+class _Task:  # what run_stage reads of a Celery task
+    max_retries = 0
+
+    class request:
+        retries = 0
+        id = "t"
+
+
+def test_analysis_parameters_are_whitelisted_and_bounded(env):
+    from bodyatlas.api.app import create_app
+
+    app = create_app()
+
+    async def go():
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+            ds = (await c.post("/api/v1/datasets", json={"name": "a", "kind": "measurements"})).json()["id"]
+            for method, params, why in (
+                    ("sammon", {"max_iter": 1e9}, "max_iter must be between"),
+                    ("metric_mds", {"n_init": 1_000_000}, "n_init must be between"),
+                    ("isomap", {"n_jobs": -1}, "does not take the parameter 'n_jobs'"),
+                    ("tsne", {"verbose": 3}, "does not take the parameter 'verbose'"),
+                    ("isomap", {"n_neighbors": 2.5}, "must be an integer")):
+                r = await c.post(f"/api/v1/datasets/{ds}/analyses", json={"method": method, "params": params})
+                assert r.status_code == 422 and why in r.json()["detail"], (params, r.text)
+            r = await c.post(f"/api/v1/datasets/{ds}/analyses", content=b'{"method": "tsne", "params": '
+                             b'{"perplexity": NaN}}', headers={"content-type": "application/json"})
+            assert r.status_code == 422 and "perplexity must be between" in r.json()["detail"], r.text
+            # within bounds: the parameters pass, and the empty dataset is what is refused
+            r = await c.post(f"/api/v1/datasets/{ds}/analyses",
+                             json={"method": "isomap", "params": {"n_neighbors": 10}})
+            assert r.status_code == 409 and "no bodies" in r.json()["detail"], r.text
+
+    asyncio.run(go())
+
+
+def test_job_errors_carry_no_traceback_and_no_server_path(env):
+    from bodyatlas.worker.tasks import run_stage
+
+    def broken(body, progress):
+        raise KeyError("/srv/bodyatlas/var/blobs/ab/cdef is missing")
+
+    def bad_input(body, progress):
+        raise ValueError("could not read /tmp/bodyatlas-fit-x1/scan.ply: not a PLY")
+
+    for work, expected in ((broken, "fit: internal error (KeyError); the worker's log has the details"),
+                           (bad_input, "fit: could not read scan.ply: not a PLY")):
+        body_id, job_id = _body_with_job(state="PENDING", stage="queued")
+        assert run_stage(_Task(), "fit", body_id, job_id, work)["ok"] is False
+        job = _job(job_id)
+        assert job.state == "FAILURE" and job.error == expected, job.error
+        assert "Traceback" not in (job.message or "") and "/srv" not in (job.message or "")
+        assert job.deliveries == {"fit": 0}  # an orderly exit clears the in-flight mark
+
+
+def test_a_stage_whose_worker_keeps_dying_is_not_started_again(env):
+    from bodyatlas.worker.tasks import in_flight, run_stage
+
+    body_id, job_id = _body_with_job(state="PENDING", stage="queued")
+    dead = [in_flight(job_id, "fit") for _ in range(3)]  # kept: a collected one would run its exit
+    for start in dead:  # three starts that never exit: what kill -9 / OOM / the hard limit leave behind
+        start.__enter__()
+    assert _job(job_id).deliveries == {"fit": 3}
+    ran = []
+    out = run_stage(_Task(), "fit", body_id, job_id, lambda body, progress: ran.append(1))
+    assert out["ok"] is False and ran == []
+    job = _job(job_id)
+    assert job.state == "FAILURE" and "died 3 times" in job.error, job.error
+
+
+def test_the_reaper_requeues_a_stage_whose_worker_is_gone_and_ends_one_out_of_deliveries(env, monkeypatch):
+    from bodyatlas.worker import reaper
+
+    requeued = []
+    monkeypatch.setattr(reaper, "_requeue_body_chain", lambda job, body, stage: requeued.append((job.id, stage)))
+    stale = env.stale_after_s + 5
+    lost = _body_with_job(deliveries={"fit": 1}, heartbeat_age_s=stale)[1]  # in flight, silent too long
+    exhausted = _body_with_job(deliveries={"fit": 3}, heartbeat_age_s=stale)[1]
+    queued = _body_with_job(stage="measure", deliveries={"fit": 0}, heartbeat_age_s=stale)[1]  # between stages
+    running = _body_with_job(deliveries={"fit": 1}, heartbeat_age_s=10)[1]  # within the hard limit
+    out = reaper.reap(env)
+    assert out == {"requeued": [lost], "ended": [exhausted]}
+    assert requeued == [(lost, "fit")]
+    assert "queued again" in _job(lost).message
+    assert _job(exhausted).state == "FAILURE" and "died 3 times" in _job(exhausted).error
+    assert _job(queued).state == "STARTED" and _job(running).state == "STARTED"
+    assert reaper.reap(env) == {"requeued": [], "ended": []}  # the requeued job is fresh again
