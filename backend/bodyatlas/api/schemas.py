@@ -6,10 +6,11 @@ lengths are millimetres unless a `unit` (mm | cm | in) says otherwise.
 
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from typing import Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 T = TypeVar("T")
 Unit = Literal["mm", "cm", "in"]
@@ -229,11 +230,27 @@ class InertiaOut(BaseModel):
     segments: dict[str, SegmentInertiaOut]
 
 
+MAX_ENRICH_DELTA_MM = 1000.0  # no garment question moves a measurement by more than a metre
+
+
 class EnrichRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    deltas: dict[str, float] = Field(description="measurement name -> change, e.g. {\"waist_girth\": 50}",
-                                     min_length=1)
+    deltas: dict[str, float] = Field(description="measurement name -> change, e.g. {\"waist_girth\": 50}; finite, "
+                                                 f"at most {MAX_ENRICH_DELTA_MM:.0f} mm either way",
+                                     min_length=1, max_length=20)
     unit: Unit = "mm"
+
+    @model_validator(mode="after")
+    def _finite_and_bounded(self) -> "EnrichRequest":
+        from bodyatlas.units import MM_PER_UNIT
+
+        for name, value in self.deltas.items():
+            if not math.isfinite(value):
+                raise ValueError(f"the change of {name} must be a finite number, got {value}")
+            if abs(value) * MM_PER_UNIT[self.unit] > MAX_ENRICH_DELTA_MM:
+                raise ValueError(f"the change of {name} is {value:g} {self.unit}: at most "
+                                 f"{MAX_ENRICH_DELTA_MM:.0f} mm either way")
+        return self
 
 
 # ---- analyses -------------------------------------------------------------------------

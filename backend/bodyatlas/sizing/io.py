@@ -171,15 +171,34 @@ def write_chart(chart: SizeChart, path, unit: str | None = None) -> Path:
 
 
 # ------------------------------------------------------------------------- CSV
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_text(value) -> str:
+    """A text cell safe to open in a spreadsheet: a leading = + - @ tab or CR is quoted with an apostrophe
+    (OWASP's advice against formula injection); `chart_from_csv` removes it again."""
+    text = str(value)
+    return "'" + text if text.startswith(_FORMULA_START) else text
+
+
+def _one_line(value) -> str:
+    return " ".join(str(value).split())  # a newline in a name must not start a row of its own
+
+
 def chart_to_csv(chart: SizeChart, unit: str | None = None) -> str:
-    """The chart in the seed's Table 4/5 layout (a single row for dims whose min = max in every size)."""
+    """The chart in the seed's Table 4/5 layout (a single row for dims whose min = max in every size).
+
+    Text cells (labels, representatives, the name) are escaped against formula injection (`csv_text`).
+    """
     d = chart_to_dict(chart, unit)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    buf.write(f"# name: {d['name']}\n# unit: {d['unit']}\n")
+    # metadata rows are single CSV cells starting with '#' (quoted when they hold a comma): never a formula
+    w.writerow([f"# name: {_one_line(d['name'])}"])
+    w.writerow([f"# unit: {d['unit']}"])
     if d.get("description"):
-        buf.write(f"# description: {' '.join(str(d['description']).split())}\n")
-    w.writerow(["dim"] + [s["label"] for s in d["sizes"]] + ["allowance"])
+        w.writerow([f"# description: {_one_line(d['description'])}"])
+    w.writerow(["dim"] + [csv_text(s["label"]) for s in d["sizes"]] + ["allowance"])
     for dim in d["dims"]:
         lo = [s["ranges"][dim][0] for s in d["sizes"]]
         hi = [s["ranges"][dim][1] for s in d["sizes"]]
@@ -190,7 +209,7 @@ def chart_to_csv(chart: SizeChart, unit: str | None = None) -> str:
             w.writerow([f"{dim} (min)"] + lo + [a])
             w.writerow([f"{dim} (max)"] + hi + [a])
     if any(s.get("representative") for s in d["sizes"]):
-        w.writerow(["representative"] + [s.get("representative", "") for s in d["sizes"]] + [""])
+        w.writerow(["representative"] + [csv_text(s.get("representative") or "") for s in d["sizes"]] + [""])
     return buf.getvalue()
 
 
@@ -214,6 +233,11 @@ def split_min_max(label: str) -> tuple[str, str]:
     return (rest[:end], which) if rest[:end].strip() else (label, "both")
 
 
+def _unquote(text: str) -> str:
+    """Undo `csv_text`'s apostrophe before a formula character."""
+    return text[1:] if text.startswith("'") and text[1:2] in _FORMULA_START and len(text) > 1 else text
+
+
 def _canonical_dim(text: str) -> str:
     t = re.sub(r"\s+", " ", text.strip().lower().replace("_", " ")).strip(" :")
     if t.replace(" ", "_") in CANONICAL_MEASUREMENTS:
@@ -231,6 +255,11 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     body_lines = []
     for line in text.splitlines():
         s = line.strip()
+        if s.startswith('"#'):  # a metadata row written as one quoted cell (it holds a comma or a quote)
+            try:
+                s = next(csv.reader([s]))[0].strip()
+            except (csv.Error, StopIteration, IndexError):
+                pass
         m = re.match(r"#\s*(name|unit|description)\s*:\s*(.*)$", s, re.I)
         if m:
             meta[m.group(1).lower()] = m.group(2).strip()
@@ -257,7 +286,7 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     # Table 6: header "", "Cluster ID", labels...; rows "Chest", "Min", values...
     two_col = len(rows) > 1 and len(rows[1]) > 1 and rows[1][1].lower() in ("min", "max")
     start = 2 if two_col else 1
-    cols = header[start:]
+    cols = [_unquote(c) for c in header[start:]]
     allow_col = None
     for j, c in enumerate(cols):
         if "allowance" in c.lower():
@@ -272,7 +301,7 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     current = None
     for r in rows[1:]:
         if r[0].strip().lower() == "representative":  # optional row: a body id or mesh per size
-            reps = {lab: v for lab, v in zip(labels, r[start:start + len(labels)]) if v}
+            reps = {lab: _unquote(v) for lab, v in zip(labels, r[start:start + len(labels)]) if v}
             continue
         if two_col:
             if r[0]:

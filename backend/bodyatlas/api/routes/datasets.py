@@ -3,12 +3,13 @@
 from fastapi import APIRouter, Depends, Query, Response
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.deps import PageParams, db_session, page_params, settings_dep
+from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params, settings_dep
 from bodyatlas.api.schemas import (AnalysisCreate, AnalysisOut, BodyOut, DatasetCreate, DatasetOut, ErrorOut, JobOut,
                                    Page)
 from bodyatlas.api.services import analyses as analysis_service
 from bodyatlas.api.services import datasets as service
 from bodyatlas.settings import Settings
+from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import AnalysisRepository, BodyRepository, DatasetRepository, JobRepository
 
 router = APIRouter(prefix="/datasets", tags=["datasets"], responses={404: {"model": ErrorOut}})
@@ -33,9 +34,10 @@ def get_dataset(dataset_id: str, s: Session = Depends(db_session)):
 
 
 @router.delete("/{dataset_id}", status_code=204, response_class=Response)
-def delete_dataset(dataset_id: str, s: Session = Depends(db_session)):
-    """Delete the dataset, its bodies, jobs and analyses; unfinished jobs are revoked."""
-    service.delete_dataset(s, dataset_id)
+def delete_dataset(dataset_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store)):
+    """Delete the dataset, its bodies, jobs and analyses, and erase its scans, meshes and spectra (those no
+    other body shares: blobs are content-addressed); unfinished jobs are revoked."""
+    service.delete_dataset(s, dataset_id, blobs)
     return Response(status_code=204)
 
 

@@ -9,7 +9,7 @@ from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.settings import Settings
 from bodyatlas.store.models import Body, Dataset
 from bodyatlas.store.repositories import (TERMINAL_BODY_STATES, AnalysisRepository, BodyRepository,
-                                          DatasetRepository, JobRepository)
+                                          DatasetRepository, JobRepository, erase_unreferenced)
 
 
 def get_dataset(s: Session, dataset_id: str) -> Dataset:
@@ -43,11 +43,23 @@ def require_kind(ds: Dataset, kind: str) -> None:
         raise Conflict(f"dataset {ds.id} holds {ds.kind}; create a dataset of kind {kind!r} for this upload")
 
 
-def delete_dataset(s: Session, dataset_id: str) -> None:
+def delete_dataset(s: Session, dataset_id: str, blobs=None) -> int:
+    """Delete the dataset's rows, then erase every blob (scan, mesh, spectrum) no other row uses.
+
+    Returns the number of blobs erased. A task of the dataset still running when it is
+    deleted erases what it stores itself (`worker.tasks.run_stage`).
+    """
     get_dataset(s, dataset_id)
     jobs = JobRepository(s).revoke_dataset(dataset_id)
     _revoke_tasks(jobs)
+    keys = BodyRepository(s).blob_keys(dataset_id)
     DatasetRepository(s).delete(dataset_id)
+    if blobs is None:
+        from bodyatlas.settings import get_settings
+        from bodyatlas.store.blobs import FolderBlobStore
+
+        blobs = FolderBlobStore(get_settings().resolved_blob_dir)
+    return erase_unreferenced(s, keys, blobs)
 
 
 def _revoke_tasks(jobs) -> None:

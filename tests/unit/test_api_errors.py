@@ -1,0 +1,91 @@
+"""Outputs carry no attack and errors no internals: CSV export escaping, finite and bounded enrichment
+deltas, and only input errors answered as 4xx (a library's ValueError is a 500, not a 422)."""
+
+import asyncio
+import csv
+import io
+
+import httpx
+import numpy as np
+import pytest
+
+
+@pytest.fixture()
+def app(tmp_path, monkeypatch):
+    from bodyatlas import settings as settings_mod
+    from bodyatlas.api.app import create_app
+
+    monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
+    settings_mod.get_settings.cache_clear()
+    yield create_app()
+    settings_mod.get_settings.cache_clear()
+
+
+def _run(app, go):
+    async def main():
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+            await go(c)
+
+    asyncio.run(main())
+
+
+EVIL = {"name": "brand\n=cmd|' /C calc'!A0,=2+3", "unit": "in", "dims": ["chest_girth"],
+        "allowance": {"chest_girth": 1},
+        "sizes": [{"label": "=HYPERLINK(\"http://x\")", "ranges": {"chest_girth": [30, 34]}},
+                  {"label": "+S", "ranges": {"chest_girth": [34, 38]}},
+                  {"label": "@M", "ranges": {"chest_girth": [38, 42]}},
+                  {"label": "-L", "ranges": {"chest_girth": [42, 46]}}]}
+
+
+def test_chart_csv_export_cannot_inject_formulas_or_lines_and_reads_back(app):
+    async def go(c):
+        r = await c.post("/api/v1/size-charts", json=EVIL)
+        assert r.status_code == 201, r.text
+        chart_id = r.json()["id"]
+        text = (await c.get(f"/api/v1/size-charts/{chart_id}/chart.csv")).text
+        rows = list(csv.reader(io.StringIO(text)))  # what a spreadsheet would put in each cell
+        assert len(text.splitlines()) == 5 and len(rows) == 5, text  # the newline in the name added no line
+        assert rows[0] == ["# name: brand =cmd|' /C calc'!A0,=2+3"] and rows[1] == ["# unit: in"], rows
+        for row in rows:
+            for cell in row:
+                assert not cell.lstrip().startswith(("=", "+", "-", "@")), (cell, text)
+        r = await c.post("/api/v1/size-charts/csv", content=text.encode(), headers={"content-type": "text/csv"})
+        assert r.status_code == 201, r.text
+        assert [s["label"] for s in r.json()["sizes"]] == [s["label"] for s in EVIL["sizes"]]
+
+    _run(app, go)
+
+
+@pytest.mark.parametrize("raw, why", [
+    (b'{"deltas": {"waist_girth": NaN}}', "finite number"),
+    (b'{"deltas": {"waist_girth": Infinity}}', "finite number"),
+    (b'{"deltas": {"waist_girth": 1e308}}', "at most 1000 mm"),
+    (b'{"deltas": {"waist_girth": 40}, "unit": "in"}', "at most 1000 mm"),  # 1016 mm
+])
+def test_enrichment_deltas_must_be_finite_and_bounded(app, raw, why):
+    async def go(c):
+        r = await c.post("/api/v1/bodies/any/enrich", content=raw, headers={"content-type": "application/json"})
+        assert r.status_code == 422 and why in r.json()["detail"], r.text
+
+    _run(app, go)
+
+
+def test_only_input_errors_are_4xx_a_library_value_error_is_500(app, monkeypatch):
+    from bodyatlas.api.services import charts
+
+    async def go(c):
+        assert (await c.get("/api/v1/size-charts/brand-a/chart.csv")).status_code == 200
+        r = await c.get("/api/v1/size-charts/brand-a/chart.csv", params={"unit": "cm"})
+        assert r.status_code == 200
+        monkeypatch.setattr(charts, "chart_csv", lambda *a: np.zeros(3).reshape(2))  # numpy's ValueError
+        r = await c.get("/api/v1/size-charts/brand-a/chart.csv")
+        assert r.status_code == 500 and r.json()["detail"] == "internal error (ValueError); see the server log"
+
+        from bodyatlas.units import check_unit
+
+        monkeypatch.setattr(charts, "chart_csv", lambda *a: check_unit("furlong"))  # BodyAtlas's own sentence
+        r = await c.get("/api/v1/size-charts/brand-a/chart.csv")
+        assert r.status_code == 422 and "furlong" in r.json()["detail"], r.text
+
+    _run(app, go)
