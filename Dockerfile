@@ -11,6 +11,9 @@ FROM python:3.11-slim-bookworm
 ARG TORCH_INDEX_URL=""
 ENV PIP_NO_CACHE_DIR=1 PYTHONUNBUFFERED=1 BODYATLAS_DATA_DIR=/data BODYATLAS_CACHE_DIR=/data/cache \
     BODYATLAS_FRONTEND_DIR=/app/frontend/dist
+# The image serves 0.0.0.0: closed by default, every request needs an API key
+# (docker run ... bodyatlas keys create --name NAME); a request needing none is answered only on loopback.
+ENV BODYATLAS_WRITE_REQUIRES_KEY=true BODYATLAS_READ_REQUIRES_KEY=true
 RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 curl && rm -rf /var/lib/apt/lists/*
 WORKDIR /app
 COPY backend/pyproject.toml backend/pyproject.toml

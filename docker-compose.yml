@@ -7,7 +7,14 @@ x-bodyatlas-env: &bodyatlas-env
   BODYATLAS_RESULT_BACKEND: redis://redis:6379/1
   BODYATLAS_BLOB_DIR: /data/blobs
   BODYATLAS_DATA_DIR: /data
-  BODYATLAS_WRITE_REQUIRES_KEY: "true"  # create keys: docker compose exec api bodyatlas keys create --name NAME
+  # Closed: every request needs a key (create one: docker compose exec api bodyatlas keys create --name NAME)
+  BODYATLAS_WRITE_REQUIRES_KEY: "true"
+  BODYATLAS_READ_REQUIRES_KEY: "true"
+  # One rate limit per verified key (or client address), shared by every API process through Redis.
+  BODYATLAS_RATE_LIMIT: "600/minute;120/10 seconds"
+  BODYATLAS_RATE_LIMIT_STORAGE: redis://redis:6379/2
+  # The Host names the API answers (DNS rebinding); add the server's public name. Loopback names are always in.
+  BODYATLAS_ALLOWED_HOSTS: ${BODYATLAS_ALLOWED_HOSTS:-["api"]}
   BODYATLAS_DEMO_ON_START: "false"
 
 services:
@@ -92,10 +99,13 @@ services:
       retries: 20
     restart: unless-stopped
 
+  # The Celery monitor sees every task's arguments: behind a password and on the host's loopback only
+  # (reach it through an SSH tunnel). FLOWER_BASIC_AUTH=user:password must be set to start it.
   flower:
     image: mher/flower:2.0
-    command: ["celery", "--broker=redis://redis:6379/0", "flower", "--port=5555"]
-    ports: ["5555:5555"]
+    command: ["celery", "--broker=redis://redis:6379/0", "flower", "--port=5555",
+              "--basic-auth=${FLOWER_BASIC_AUTH:?set FLOWER_BASIC_AUTH=user:password}"]
+    ports: ["127.0.0.1:5555:5555"]
     depends_on:
       redis: { condition: service_healthy }
     restart: unless-stopped

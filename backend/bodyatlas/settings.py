@@ -33,8 +33,14 @@ class Settings(BaseSettings):
     max_vertices: int = 1_000_000  # checked from the header / a streaming count before a scan is parsed
     max_text_mesh_mb: float = 16.0  # ASCII PLY/STL, OBJ, glTF: parsing costs ~200x the size in memory
     max_rows: int = 100_000
-    rate_limit_per_minute: int = 0  # per API key (or client address); 0 = off. Compose sets it.
-    rate_limit_burst: int | None = None  # bucket size; default a tenth of a minute's requests
+    # Per verified API key (or client address), in the `limits` library's notation; "0" = off.
+    rate_limit: str = "600/minute;120/10 seconds"
+    rate_limit_storage: str = "memory://"  # "redis://host:6379/2": one limit shared by every API process
+    rate_limit_loopback: bool = False  # also limit loopback clients without a key (the local user)
+    # Host header names answered (DNS rebinding); loopback names are always in. ["*"] = any.
+    allowed_hosts: list[str] = []
+    # Requests that need no key are answered only on loopback unless this says the server is public.
+    allow_open_remote: bool = False
     request_timeout_s: float = 300.0  # answer 504 when a request has not started answering by then; 0 = off
     worker_concurrency: int | None = None  # worker processes; default: one per core (at most 2) embedded, else 1
     # Reads of bodies/datasets need a key only when this is on; writes need one when
@@ -60,6 +66,10 @@ class Settings(BaseSettings):
     demo_n: int = 240
     demo_seed: int = 2026
     demo_spectrum_k: int = 50
+
+    @property
+    def resolved_allowed_hosts(self) -> list[str]:
+        return ["*"] if "*" in self.allowed_hosts else ["localhost", "127.0.0.1", "::1", *self.allowed_hosts]
 
     @property
     def resolved_task_time_limit_s(self) -> int:

@@ -34,7 +34,7 @@ def keyed(tmp_path, monkeypatch):
     get_settings.cache_clear()
     from bodyatlas.api.app import create_app
 
-    client = TestClient(create_app())
+    client = TestClient(create_app(), base_url="http://127.0.0.1", client=("127.0.0.1", 50000))
     yield client, env
     get_settings.cache_clear()
 
@@ -88,7 +88,7 @@ def test_reads_need_a_key_when_configured(keyed, monkeypatch):
     get_settings.cache_clear()
     from bodyatlas.api.app import create_app
 
-    client = TestClient(create_app())
+    client = TestClient(create_app(), base_url="http://127.0.0.1", client=("127.0.0.1", 50000))
     token = _cli(env, "create", "--name", "reader")["token"]
     assert client.get("/api/v1/datasets").status_code == 401
     assert client.get("/api/v1/datasets", headers={"X-API-Key": token}).status_code == 200

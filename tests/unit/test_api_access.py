@@ -29,7 +29,7 @@ def test_cors_answers_only_configured_origins(app_with):
     app = app_with(cors_origins='["https://plm.example.com"]')
 
     async def go():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             pre = {"Access-Control-Request-Method": "POST"}
             good = await c.options("/api/v1/datasets", headers={"Origin": "https://plm.example.com", **pre})
             bad = await c.options("/api/v1/datasets", headers={"Origin": "https://evil.example.net", **pre})
@@ -46,7 +46,7 @@ def test_no_cors_headers_without_configured_origins(app_with):
     app = app_with()
 
     async def go():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             return await c.get("/api/v1/health", headers={"Origin": "https://plm.example.com"})
 
     assert "access-control-allow-origin" not in asyncio.run(go()).headers

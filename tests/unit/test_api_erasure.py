@@ -34,7 +34,7 @@ def test_deleting_a_dataset_erases_its_blobs_but_not_shared_ones(app, tmp_path):
     shared_scan, own_scan = b"ply shared scan bytes", b"ply a scan only dataset A has"
 
     async def go():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             a = (await c.post("/api/v1/datasets", json={"name": "a", "kind": "scans"})).json()["id"]
             b = (await c.post("/api/v1/datasets", json={"name": "b", "kind": "scans"})).json()["id"]
             up_a = (await c.post(f"/api/v1/datasets/{a}/scans", files=[("files", ("x.ply", shared_scan)),

@@ -24,7 +24,7 @@ def app(tmp_path, monkeypatch):
 
 def _run(app, go):
     async def main():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             await go(c)
 
     asyncio.run(main())

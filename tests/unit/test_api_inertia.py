@@ -52,7 +52,7 @@ def app_env(tmp_path_factory, template):
             "pending": repo.create(source="demo", state="PENDING").id,
         }
         s.close()
-        with TestClient(app) as client:
+        with TestClient(app, base_url="http://127.0.0.1", client=("127.0.0.1", 50000)) as client:
             yield {"client": client, "ids": ids, "blob_root": settings.resolved_blob_dir}
         settings_mod.get_settings.cache_clear()
 

@@ -63,7 +63,7 @@ def test_analysis_parameters_are_whitelisted_and_bounded(env):
     app = create_app()
 
     async def go():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             ds = (await c.post("/api/v1/datasets", json={"name": "a", "kind": "measurements"})).json()["id"]
             for method, params, why in (
                     ("sammon", {"max_iter": 1e9}, "max_iter must be between"),

@@ -28,7 +28,7 @@ def app_with(tmp_path, monkeypatch):
 
 
 def _client(app) -> httpx.AsyncClient:
-    return httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://test")
+    return httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1")
 
 
 def test_an_oversized_upload_is_refused_before_it_is_read(app_with, tmp_path):
@@ -60,29 +60,30 @@ def test_an_oversized_upload_is_refused_before_it_is_read(app_with, tmp_path):
     assert not blobs.exists() or not any(p.is_file() and not p.name.startswith(".") for p in blobs.rglob("*"))
 
 
-def test_rate_limit_is_per_key_and_says_when_to_retry():
+def test_rate_limit_is_per_client_and_says_when_to_retry():
     async def ok_app(scope, receive, send):
         await send({"type": "http.response.start", "status": 200, "headers": []})
         await send({"type": "http.response.body", "body": b"ok"})
 
-    limited = RateLimit(ok_app, per_minute=60, burst=5)
+    limited = RateLimit(ok_app, rate="5/minute")  # no settings: keys are not verified, clients are addresses
 
     async def go():
-        async with _client(limited) as c:
-            codes = [(await c.get("/api/v1/x", headers={"X-API-Key": "a"})).status_code for _ in range(7)]
-            assert codes[:5] == [200] * 5 and codes[5:] == [429, 429]
-            r = await c.get("/api/v1/x", headers={"X-API-Key": "a"})
-            assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "rate limit" in r.json()["detail"]
-            assert (await c.get("/api/v1/x", headers={"X-API-Key": "b"})).status_code == 200  # another key
-            assert (await c.get("/index.html")).status_code == 200  # the static app is not limited
+        remote = httpx.AsyncClient(transport=httpx.ASGITransport(app=limited, client=("10.0.0.7", 1)),
+                                   base_url="http://127.0.0.1")
+        other = httpx.AsyncClient(transport=httpx.ASGITransport(app=limited, client=("10.0.0.8", 1)),
+                                  base_url="http://127.0.0.1")
+        async with remote, other:
+            codes = [(await remote.get("/api/v1/x", headers={"X-API-Key": f"made-up-{i}"})).status_code
+                     for i in range(7)]
+            assert codes[:5] == [200] * 5 and codes[5:] == [429, 429]  # made-up keys share the address's window
+            r = await remote.get("/api/v1/x")
+            assert r.status_code == 429 and 1 <= int(r.headers["retry-after"]) <= 60 and "rate limit" in r.json()["detail"]
+            assert (await other.get("/api/v1/x")).status_code == 200  # another client
+            assert (await remote.get("/index.html")).status_code == 200  # the static app is not limited
+        async with _client(limited) as local:  # loopback without a key: the local user is not limited
+            assert {(await local.get("/api/v1/x")).status_code for _ in range(8)} == {200}
 
     asyncio.run(go())
-    # the bucket refills at the configured rate
-    assert limited.allow("key:c", 0.0) == 0.0
-    for _ in range(4):
-        limited.allow("key:c", 0.0)
-    assert limited.allow("key:c", 0.0) == pytest.approx(1.0)
-    assert limited.allow("key:c", 1.0) == 0.0
 
 
 def test_a_slow_request_gets_504_and_a_fast_one_passes():

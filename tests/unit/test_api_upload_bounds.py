@@ -53,7 +53,7 @@ def test_zips_are_refused_from_their_directory_before_any_member_is_read(app_wit
     monkeypatch.setattr(zipfile.ZipFile, "open", spy)
 
     async def go():
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t") as c:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
             ds = (await c.post("/api/v1/datasets", json={"name": "z", "kind": "scans"})).json()["id"]
             r = await c.post(f"/api/v1/datasets/{ds}/scans",
                              files=[("files", ("many.zip", many)), ("files", ("huge.zip", huge)),

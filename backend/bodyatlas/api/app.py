@@ -16,10 +16,11 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from bodyatlas import __version__
 from bodyatlas.api.auth import authorize
-from bodyatlas.api.limits import BodySizeLimit, RateLimit, RequestTimeout
+from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
 from bodyatlas.api.schemas import ErrorOut
 from bodyatlas.api.routes import analyses, bodies, datasets, health, jobs, size_charts, template, uploads
 from bodyatlas.api.services import ServiceError
@@ -134,10 +135,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
                            allow_methods=["*"], allow_headers=["*"])
     install_error_handlers(app)
-    # Outermost first: size and rate are refused before any work, then the timeout.
+    # Added innermost first: the Host check, then size and rate are refused before any work, then the timeout.
     app.add_middleware(RequestTimeout, seconds=settings.request_timeout_s)
-    app.add_middleware(RateLimit, per_minute=settings.rate_limit_per_minute, burst=settings.rate_limit_burst)
+    app.add_middleware(CrossSiteGuard, origins=settings.cors_origins)
+    app.add_middleware(RateLimit, rate=settings.rate_limit, storage=settings.rate_limit_storage,
+                       limit_loopback=settings.rate_limit_loopback, settings=settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_mb * 1_000_000 + 1_000_000)  # + multipart framing
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.resolved_allowed_hosts)
     app.include_router(health.router, prefix=API_PREFIX, responses=ERROR_RESPONSES)
     for r in (template.router, datasets.router, uploads.router, bodies.router, jobs.router, analyses.router,
               size_charts.router):

@@ -13,8 +13,6 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
-import threading
-import time
 
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBearer
@@ -25,7 +23,6 @@ from bodyatlas.store.models import ApiKey, utcnow
 from bodyatlas.store.repositories import ApiKeyRepository
 
 SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
-_CACHE_SECONDS = 10.0  # a verified key is trusted this long per process: revocation takes effect within it
 _api_key_header = APIKeyHeader(name="X-API-Key", auto_error=False, description="an API key from `bodyatlas keys create`")
 _bearer = HTTPBearer(auto_error=False)
 
@@ -52,32 +49,18 @@ def revoke_key(s: Session, key_id: str) -> ApiKey:
     return key
 
 
-_verified: dict[str, tuple[str, float]] = {}
-_lock = threading.Lock()
-
-
 def verify_token(s: Session, token: str) -> str | None:
-    """The key id of a valid, unrevoked token, else None. Compares hashes in constant time."""
+    """The key id of a valid, unrevoked token, else None. Compares hashes in constant time.
+
+    Looked up in the store on every request (a primary-key read): a revoked key stops
+    working with the next request, in every API process.
+    """
     digest = hash_token(token)
-    now = time.monotonic()
-    with _lock:
-        hit = _verified.get(digest)
-    if hit and hit[1] > now:
-        return hit[0]
     parts = token.split("_", 2)
     key = ApiKeyRepository(s).get(parts[1]) if len(parts) == 3 and parts[0] == "ba" and len(parts[1]) <= 16 else None
     expected = key.key_hash if key is not None else "0" * 64
     ok = hmac.compare_digest(expected, digest) and key is not None and key.revoked_at is None
-    if not ok:
-        return None
-    with _lock:
-        _verified[digest] = (key.id, now + _CACHE_SECONDS)
-    return key.id
-
-
-def _cached(token: str) -> str | None:
-    hit = _verified.get(hash_token(token))
-    return hit[0] if hit and hit[1] > time.monotonic() else None
+    return key.id if ok else None
 
 
 def _verify_in_store(settings: Settings, token: str) -> str | None:
@@ -86,6 +69,37 @@ def _verify_in_store(settings: Settings, token: str) -> str | None:
         return verify_token(s, token)
     finally:
         s.close()
+
+
+async def verified_key(scope, settings: Settings, token: str) -> str | None:
+    """The key id of `token` (None if invalid), verified once per request and kept in the ASGI scope."""
+    cached = scope.get("bodyatlas.key")
+    if cached is not None and cached[0] == token:
+        return cached[1]
+    from starlette.concurrency import run_in_threadpool
+
+    key_id = await run_in_threadpool(_verify_in_store, settings, token)
+    scope["bodyatlas.key"] = (token, key_id)
+    return key_id
+
+
+def token_of(headers) -> str | None:
+    """The token of `X-API-Key`, or of `Authorization: Bearer`."""
+    key = headers.get("x-api-key")
+    if key:
+        return key
+    auth = headers.get("authorization") or ""
+    scheme, _, credentials = auth.partition(" ")
+    return credentials.strip() or None if scheme.lower() == "bearer" else None
+
+
+LOOPBACK = ("127.0.0.1", "::1", "localhost")
+
+
+def is_loopback(scope) -> bool:
+    client = scope.get("client")
+    host = client[0] if client else ""
+    return host in LOOPBACK or host.startswith("127.")
 
 
 def read_only(endpoint):
@@ -102,7 +116,9 @@ def _session(settings: Settings):
 
 async def authorize(request: Request, api_key: str | None = Depends(_api_key_header),
                     bearer: HTTPAuthorizationCredentials | None = Depends(_bearer)) -> str | None:
-    """Router dependency: 401 when the request needs a key and has no valid one (async: no thread hop)."""
+    """Router dependency: 401 when the request needs a key and has no valid one (async: no thread hop
+    without a key). A request that needs no key is answered only on loopback, unless
+    `BODYATLAS_ALLOW_OPEN_REMOTE` says the server is public on purpose (403 otherwise)."""
     settings = get_settings()
     route = request.scope.get("route")
     is_write = request.method not in SAFE_METHODS and not getattr(getattr(route, "endpoint", None),
@@ -110,15 +126,15 @@ async def authorize(request: Request, api_key: str | None = Depends(_api_key_hea
     needed = settings.write_requires_key if is_write else settings.read_requires_key
     token = api_key or (bearer.credentials if bearer else None)
     if not needed and not token:
+        if not settings.allow_open_remote and not is_loopback(request.scope):
+            raise HTTPException(403, f"this server needs no API key for {'writes' if is_write else 'reads'}, so it "
+                                     "answers them only on loopback: turn on BODYATLAS_WRITE_REQUIRES_KEY and "
+                                     "BODYATLAS_READ_REQUIRES_KEY (and create keys) to serve other machines")
         return None
     if not token:
         raise HTTPException(401, "this request needs an API key (X-API-Key header): create one with "
                                  "`bodyatlas keys create --name NAME`", headers={"WWW-Authenticate": "Bearer"})
-    key_id = _cached(token)
-    if key_id is None:
-        from starlette.concurrency import run_in_threadpool
-
-        key_id = await run_in_threadpool(_verify_in_store, settings, token)
+    key_id = await verified_key(request.scope, settings, token)
     if key_id is None:
         raise HTTPException(401, "the API key is not valid or has been revoked", headers={"WWW-Authenticate": "Bearer"})
     return key_id

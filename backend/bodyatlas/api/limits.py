@@ -3,9 +3,9 @@
 * `BodySizeLimit`: refuses a request whose Content-Length is over the limit before
   reading it, and stops one without a length (chunked) as soon as the bytes received
   pass the limit — 413 either way, nothing buffered.
-* `RateLimit`: a token bucket per API key (or per client address without a key):
-  `per_minute` requests, bursts up to `burst`; over it, 429 with Retry-After.
-  In-process, so with several API processes each enforces its own share.
+* `RateLimit`: a moving window per verified API key (or per client address), with the
+  `limits` library on memory or Redis storage; over it, 429 with Retry-After.
+* `CrossSiteGuard`: a browser's cross-site write (Origin not the server's own) is refused.
 * `RequestTimeout`: a request that has not started its answer after `seconds` gets
   504; the work behind it is not killed (sync routes run in a thread), but the client
   and the connection are released.
@@ -17,7 +17,6 @@ import asyncio
 import json
 import math
 import time
-from collections import OrderedDict
 
 
 async def _send_error(send, status: int, detail: str, headers: list | None = None) -> None:
@@ -82,42 +81,87 @@ class BodySizeLimit:
 
 
 class RateLimit:
-    def __init__(self, app, per_minute: int, burst: int | None = None, max_clients: int = 10_000):
-        self.app = app
-        self.rate = per_minute / 60.0
-        self.burst = float(burst or max(1, per_minute // 6))
-        self.buckets: OrderedDict[str, tuple[float, float]] = OrderedDict()  # client -> (tokens, last time)
-        self.max_clients = max_clients
+    """A moving-window rate limit per verified API key, with the `limits` library.
 
-    def _client(self, scope) -> str:
-        headers = dict(scope.get("headers") or [])
-        key = headers.get(b"x-api-key")
-        if key:
-            return "key:" + key.decode(errors="replace")[:128]
+    `rate` is in limits' notation ("600/minute", "600/minute;100/10 seconds"). A request
+    with a valid key counts against that key, whatever address it comes from; one with no
+    key or an invalid one counts against its client address (so made-up keys buy nothing).
+    `storage` is a limits storage URI: "memory://" (one process) or "redis://host:6379/2"
+    (shared by every API process). Loopback clients without a key are not limited unless
+    `limit_loopback` (the local user of the embedded default; behind a proxy on the same
+    host uvicorn takes the client's address from X-Forwarded-For). Over it: 429 with Retry-After.
+    """
+
+    def __init__(self, app, rate: str, storage: str = "memory://", limit_loopback: bool = False, settings=None):
+        from limits import parse_many
+        from limits import storage as limits_storage
+        from limits.aio import strategies
+
+        self.app = app
+        self.items = parse_many(rate) if rate and rate.strip() not in ("0", "off") else []
+        uri = storage if storage.startswith("async+") else "async+" + storage
+        options = {"implementation": "redispy"} if "redis" in uri else {}
+        self.limiter = strategies.MovingWindowRateLimiter(limits_storage.storage_from_string(uri, **options))
+        self.limit_loopback = limit_loopback
+        self.settings = settings
+
+    async def identity(self, scope) -> str | None:
+        from bodyatlas.api.auth import is_loopback, token_of, verified_key
+
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers") or []}
+        token = token_of(headers)
+        if token and self.settings is not None:
+            key_id = await verified_key(scope, self.settings, token)
+            if key_id is not None:
+                return f"key:{key_id}"
+        if is_loopback(scope) and not self.limit_loopback:
+            return None
         client = scope.get("client") or ("?", 0)
         return f"addr:{client[0]}"
 
-    def allow(self, client: str, now: float) -> float:
-        """0 if the request may go now, else the seconds to wait."""
-        tokens, last = self.buckets.pop(client, (self.burst, now))
-        tokens = min(self.burst, tokens + (now - last) * self.rate)
-        wait = 0.0
-        if tokens >= 1.0:
-            tokens -= 1.0
-        else:
-            wait = (1.0 - tokens) / self.rate
-        self.buckets[client] = (tokens, now)
-        while len(self.buckets) > self.max_clients:  # forget the least recently seen clients
-            self.buckets.popitem(last=False)
-        return wait
+    async def wait(self, who: str) -> float:
+        """0 if the request may go now, else the seconds until it may."""
+        for item in self.items:
+            if not await self.limiter.hit(item, who):
+                stats = await self.limiter.get_window_stats(item, who)
+                return max(1.0, stats.reset_time - time.time())
+        return 0.0
 
     async def __call__(self, scope, receive, send):
-        if scope["type"] != "http" or self.rate <= 0 or not scope.get("path", "").startswith("/api/"):
+        if scope["type"] != "http" or not self.items or not scope.get("path", "").startswith("/api/"):
             return await self.app(scope, receive, send)
-        wait = self.allow(self._client(scope), time.monotonic())
+        who = await self.identity(scope)
+        wait = await self.wait(who) if who else 0.0
         if wait > 0:
-            return await _send_error(send, 429, f"rate limit exceeded: retry in {wait:.1f} s",
+            return await _send_error(send, 429, f"rate limit exceeded: retry in {wait:.0f} s",
                                      [(b"retry-after", str(math.ceil(wait)).encode())])
+        await self.app(scope, receive, send)
+
+
+class CrossSiteGuard:
+    """Refuses a browser's cross-site write: an unsafe method whose Origin is neither the server's own
+    nor one of `origins` (CORS_ORIGINS). A text/plain or form POST needs no CORS preflight, so without
+    this a page on any site could make a visitor's browser write to a local or intranet BodyAtlas.
+    Clients that are not browsers send no Origin and are not affected."""
+
+    def __init__(self, app, origins: list[str]):
+        self.app = app
+        self.origins = {o.rstrip("/") for o in origins}
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope.get("method") in ("GET", "HEAD", "OPTIONS"):
+            return await self.app(scope, receive, send)
+        headers = {k.lower(): v for k, v in scope.get("headers") or []}
+        origin = headers.get(b"origin", b"").decode("latin-1").rstrip("/")
+        site = headers.get(b"sec-fetch-site", b"").decode("latin-1")
+        if origin and origin != "null":
+            host = headers.get(b"host", b"").decode("latin-1")
+            same = origin.split("://", 1)[-1] == host
+            if not same and origin not in self.origins:
+                return await _send_error(send, 403, f"cross-site request from {origin} refused "
+                                                    "(allow the origin with BODYATLAS_CORS_ORIGINS)")
+        elif origin == "null" or site == "cross-site":
+            return await _send_error(send, 403, "cross-site request refused")
         await self.app(scope, receive, send)
 
 
