@@ -135,3 +135,34 @@ def test_the_reaper_requeues_a_stage_whose_worker_is_gone_and_ends_one_out_of_de
     assert _job(exhausted).state == "FAILURE" and "died 3 times" in _job(exhausted).error
     assert _job(queued).state == "STARTED" and _job(running).state == "STARTED"
     assert reaper.reap(env) == {"requeued": [], "ended": []}  # the requeued job is fresh again
+
+
+def test_bodies_stored_while_the_broker_is_down_are_published_by_the_reaper(env, monkeypatch):
+    """An outbox: commit, publish, then mark published; what was never marked is published later."""
+    from bodyatlas.api.app import create_app
+    from bodyatlas.worker import reaper, tasks
+
+    def broker_down(*a, **kw):
+        raise ConnectionRefusedError(111, "Connection refused")
+
+    monkeypatch.setattr(tasks, "queue_pipelines", broker_down)
+    app = create_app()
+    rows = b"id,gender,stature,chest_girth,waist_girth,unit\na,male,1750,980,850,mm\nb,female,1650,900,760,mm\n"
+
+    async def go():
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
+            ds = (await c.post("/api/v1/datasets", json={"name": "m", "kind": "measurements"})).json()["id"]
+            r = await c.post(f"/api/v1/datasets/{ds}/measurements", content=rows, headers={"content-type": "text/csv"})
+            assert r.status_code == 503 and "will be queued once it is back" in r.json()["detail"], r.text
+            bodies = (await c.get(f"/api/v1/datasets/{ds}/bodies")).json()["items"]
+            assert len(bodies) == 2 and {b["state"] for b in bodies} == {"PENDING"}
+            return [b["job_id"] for b in bodies]
+
+    job_ids = asyncio.run(go())
+    published = []
+    monkeypatch.setattr(reaper, "_requeue_body_chain", lambda job, body, stage: published.append((job.id, stage)))
+    assert reaper.reap(env) == {"requeued": [], "ended": []}  # within the grace: the API may still publish them
+    env.reaper_grace_s = 0.0
+    out = reaper.reap(env)
+    assert sorted(out["requeued"]) == sorted(job_ids) and sorted(published) == sorted((j, "synthesise") for j in job_ids)
+    assert reaper.reap(env) == {"requeued": [], "ended": []}  # published once

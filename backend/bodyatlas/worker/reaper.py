@@ -93,10 +93,32 @@ def reap(settings: Settings | None = None) -> dict[str, list[str]]:
             JobRepository(s).update(job.id, message=f"{stage}: queued again: its worker stopped reporting "
                                                     f"(attempt {died + 1} of {cap})")
             out["requeued"].append(job.id)
+        out["requeued"] += _publish_unpublished(s, settings, quiet)
         out["requeued"] += _reap_analyses(s, settings, quiet)
     if out["requeued"] or out["ended"]:
         log.warning("reaper: queued again %s, ended %s", out["requeued"], out["ended"])
     return out
+
+
+def _publish_unpublished(s, settings: Settings, quiet) -> list[str]:
+    """The outbox: body chains and analyses committed but never handed to the broker (it was down)."""
+    from bodyatlas.worker.tasks import STAGES
+
+    done = []
+    q = select(Job).where(Job.state == "PENDING", Job.heartbeat_at.is_(None), Job.created_at < quiet,
+                          Job.kind.in_(("body_pipeline", "enrich")))
+    for job in list(s.scalars(q)):
+        body = s.get(Body, job.body_id) if job.body_id else None
+        if body is None or body.source not in STAGES:
+            continue
+        try:
+            _requeue_body_chain(job, body, STAGES[body.source][0][0])
+        except Exception as exc:  # noqa: BLE001 - still down: the next pass tries again
+            log.warning("reaper: the broker is still unreachable (%s)", exc)
+            break
+        JobRepository(s).update(job.id, message="queued (the task queue was unreachable when it was created)")
+        done.append(job.id)
+    return done
 
 
 def _reap_analyses(s, settings: Settings, quiet) -> list[str]:

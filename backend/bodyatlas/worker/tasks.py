@@ -133,7 +133,13 @@ def pipeline_task_ids(job_id: str, source: str) -> list[str]:
 
 
 def queue_pipelines(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = None) -> None:
-    """Queue the chains of (body_id, job_id, source); with `analysis` = (analysis_id, job_id), as a chord."""
+    """Queue the chains of (body_id, job_id, source); with `analysis` = (analysis_id, job_id), as a chord.
+
+    The jobs' rows are committed before; once the broker has taken the messages, the jobs
+    are marked published (`heartbeat_at`). A job left unmarked (the broker was down, the
+    process died in between) is published by the reaper: an outbox, so no body is left
+    without its task.
+    """
     sigs = [pipeline_signature(b, j, src) for b, j, src in items]
     if analysis is not None:
         callback = run_analysis.si(*analysis).set(task_id=stage_task_id(analysis[1], "analysis"))
@@ -141,9 +147,18 @@ def queue_pipelines(items: list[tuple[str, str, str]], analysis: tuple[str, str]
             chord(group(sigs), callback).apply_async()
         else:
             callback.apply_async()
+    else:
+        for sig in sigs:
+            sig.apply_async()
+    mark_published([j for _, j, _ in items] + ([analysis[1]] if analysis else []))
+
+
+def mark_published(job_ids: list[str]) -> None:
+    if not job_ids:
         return
-    for sig in sigs:
-        sig.apply_async()
+    with store() as s:
+        s.execute(update(Job).where(Job.id.in_(job_ids), Job.heartbeat_at.is_(None)).values(heartbeat_at=utcnow()))
+        s.commit()
 
 
 # ------------------------------------------------------------------------------ stages
