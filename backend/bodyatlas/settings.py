@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
+from pydantic import model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -70,6 +71,13 @@ class Settings(BaseSettings):
     @property
     def resolved_allowed_hosts(self) -> list[str]:
         return ["*"] if "*" in self.allowed_hosts else ["localhost", "127.0.0.1", "::1", *self.allowed_hosts]
+
+    @model_validator(mode="after")
+    def _soft_within_hard(self) -> "Settings":
+        if self.task_time_limit_s is not None and self.task_time_limit_s < self.task_soft_time_limit_s:
+            raise ValueError(f"BODYATLAS_TASK_TIME_LIMIT_S ({self.task_time_limit_s}) must not be below "
+                             f"BODYATLAS_TASK_SOFT_TIME_LIMIT_S ({self.task_soft_time_limit_s})")
+        return self
 
     @property
     def resolved_task_time_limit_s(self) -> int:

@@ -107,9 +107,12 @@ def test_a_stage_whose_worker_keeps_dying_is_not_started_again(env):
     from bodyatlas.worker.tasks import in_flight, run_stage
 
     body_id, job_id = _body_with_job(state="PENDING", stage="queued")
-    dead = [in_flight(job_id, "fit") for _ in range(3)]  # kept: a collected one would run its exit
-    for start in dead:  # three starts that never exit: what kill -9 / OOM / the hard limit leave behind
+    dead = [in_flight(job_id, "fit") for _ in range(2)]  # kept: a collected one would run its exit
+    for start in dead:  # two starts that never exit: what kill -9 or OOM leave behind
         start.__enter__()
+    with pytest.raises(SystemExit):  # the hard time limit's SIGTERM unwinds as SystemExit: not an orderly exit
+        with in_flight(job_id, "fit"):
+            raise SystemExit(1)
     assert _job(job_id).deliveries == {"fit": 3}
     ran = []
     out = run_stage(_Task(), "fit", body_id, job_id, lambda body, progress: ran.append(1))

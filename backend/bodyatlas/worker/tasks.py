@@ -189,12 +189,15 @@ def _fail(body_id: str, job_id: str, stage: str, message: str, detail: str | Non
 _ABS_PATH = re.compile(r"(?<![\w.])/(?:[\w.@+-]+/)+([\w.@+-]+)")
 
 
-def public_error(stage: str, exc: BaseException) -> str:
+def public_error(stage: str, exc: BaseException, seconds: float | None = None) -> str:
     """What a job shows of an error: a ValueError's sentence (bad input), else only the error's kind.
 
-    Server paths are reduced to their last part; the traceback goes to the worker's log only.
+    Server paths are reduced to their last part; the traceback goes to the worker's log only. An
+    error after the soft time limit is reported as the limit: the limit's exception lands wherever
+    the task was (inside an import it surfaces as some other error).
     """
-    if isinstance(exc, SoftTimeLimitExceeded):
+    soft = get_settings().task_soft_time_limit_s
+    if isinstance(exc, SoftTimeLimitExceeded) or (seconds is not None and seconds >= soft):
         return (f"{stage}: took longer than the {get_settings().task_soft_time_limit_s} s time limit "
                 "(BODYATLAS_TASK_SOFT_TIME_LIMIT_S)")
     if isinstance(exc, ValueError):
@@ -229,14 +232,21 @@ def in_flight(job_id: str, stage: str):
             JobRepository(s).update(job_id, deliveries={**(job.deliveries or {}), stage: died + 1})
     try:
         yield
-    finally:
-        try:
-            with store() as s:
-                job = s.get(Job, job_id)
-                if job is not None:
-                    JobRepository(s).update(job_id, deliveries={**(job.deliveries or {}), stage: 0})
-        except TRANSIENT as exc:  # the store is down: the mark stays, and the reaper may start the stage again
-            log.warning("could not clear the in-flight mark of job %s (%s)", job_id, exc)
+    except Exception:  # handled failures and retries are orderly exits
+        _clear_in_flight(job_id, stage)
+        raise
+    # BaseException (SystemExit on the SIGTERM of a hard time limit, KeyboardInterrupt) leaves the mark
+    _clear_in_flight(job_id, stage)
+
+
+def _clear_in_flight(job_id: str, stage: str) -> None:
+    try:
+        with store() as s:
+            job = s.get(Job, job_id)
+            if job is not None:
+                JobRepository(s).update(job_id, deliveries={**(job.deliveries or {}), stage: 0})
+    except TRANSIENT as exc:  # the store is down: the mark stays, and the reaper may start the stage again
+        log.warning("could not clear the in-flight mark of job %s (%s)", job_id, exc)
 
 
 def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
@@ -245,6 +255,7 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
     `progress(fraction, message)` reports within the stage (0-1 of its share). `work`
     returns the fields to store on the body, or None when it stored them itself.
     """
+    t_task = time.perf_counter()  # the soft time limit counts from the task's start
     with store() as s:
         body, job = s.get(Body, body_id), s.get(Job, job_id)
         if body is None or job is None:  # the dataset was deleted meanwhile
@@ -257,18 +268,20 @@ def run_stage(task, stage: str, body_id: str, job_id: str, work) -> dict:
                 BodyRepository(s).update(body_id, state="SUCCESS", stage="done")
                 JobRepository(s).update(job_id, state="SUCCESS", progress=1.0, stage="done", message="done")
             return {"body_id": body_id, "stage": stage, "skipped": "done"}
+        used_up = int((job.deliveries or {}).get(stage, 0)) >= get_settings().task_max_deliveries
         BodyRepository(s).update(body_id, state="RUNNING", stage=stage)
         JobRepository(s).update(job_id, state="STARTED", stage=stage, progress=max(job.progress, lo),
-                                message=f"{stage}: started", attempts=job.attempts + 1)
+                                message=f"{stage}: started",
+                                attempts=job.attempts + (0 if used_up else 1))  # in_flight refuses a used-up stage
     try:
         with in_flight(job_id, stage):
-            return _run_work(task, stage, body_id, job_id, work, lo, hi, last)
+            return _run_work(task, stage, body_id, job_id, work, lo, hi, last, t_task)
     except DeliveriesExhausted as exc:
         _fail(body_id, job_id, stage, str(exc))
         return {"body_id": body_id, "stage": stage, "ok": False}
 
 
-def _run_work(task, stage, body_id, job_id, work, lo, hi, last) -> dict:
+def _run_work(task, stage, body_id, job_id, work, lo, hi, last, t_task: float) -> dict:
     reporter = JobReporter(job_id)
 
     def progress(fraction: float, message: str | None = None) -> None:
@@ -294,7 +307,7 @@ def _run_work(task, stage, body_id, job_id, work, lo, hi, last) -> dict:
         return {"body_id": body_id, "stage": stage, "ok": False}
     except Exception as exc:  # the error is kept with the job and the body; the worker lives on
         log.exception("%s of body %s failed", stage, body_id)
-        _fail(body_id, job_id, stage, public_error(stage, exc))
+        _fail(body_id, job_id, stage, public_error(stage, exc, time.perf_counter() - t_task))
         return {"body_id": body_id, "stage": stage, "ok": False}
     seconds = time.perf_counter() - t0
     with store() as s:
