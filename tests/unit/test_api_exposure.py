@@ -102,6 +102,9 @@ def test_cross_site_writes_from_a_browser_are_refused(make_app):
             assert r.status_code == 201, r.text
             r = await c.post("/api/v1/size-charts/csv", content=csv_text, headers={"content-type": "text/csv"})
             assert r.status_code == 201  # not a browser: no Origin
+            r = await c.post("/api/v1/size-charts/csv", content=csv_text,  # the Vite dev server on this machine
+                             headers={"content-type": "text/csv", "Origin": "http://localhost:5173"})
+            assert r.status_code == 201, r.text
 
     asyncio.run(go())
 
@@ -172,8 +175,9 @@ def test_the_shipped_docker_configurations_are_closed():
     for setting in ("BODYATLAS_WRITE_REQUIRES_KEY=true", "BODYATLAS_READ_REQUIRES_KEY=true"):
         assert setting in dockerfile, setting
     # the image's settings, as the API would read them: every request off loopback needs a key
-    image_env = {k: v for k, v in (part.split("=", 1) for line in dockerfile.splitlines() if line.startswith(("ENV", " "))
-                                   for part in line.replace("ENV ", "").replace("\\", "").split() if "=" in part)}
+    env_lines = [line for line in dockerfile.splitlines() if line.startswith(("ENV", " "))]
+    image_env = dict(part.split("=", 1) for line in env_lines
+                     for part in line.replace("ENV ", "").replace("\\", "").split() if "=" in part)
     out = subprocess.run([sys.executable, "-c", "from bodyatlas.settings import Settings; s = Settings(); "
                           "print(s.write_requires_key, s.read_requires_key, s.allow_open_remote, s.rate_limit)"],
                          env={**{k: v for k, v in os.environ.items() if not k.startswith("BODYATLAS_")}, **image_env},

@@ -167,5 +167,6 @@ def test_bodies_stored_while_the_broker_is_down_are_published_by_the_reaper(env,
     assert reaper.reap(env) == {"requeued": [], "ended": []}  # within the grace: the API may still publish them
     env.reaper_grace_s = 0.0
     out = reaper.reap(env)
-    assert sorted(out["requeued"]) == sorted(job_ids) and sorted(published) == sorted((j, "synthesise") for j in job_ids)
+    assert sorted(out["requeued"]) == sorted(job_ids)
+    assert sorted(published) == sorted((j, "synthesise") for j in job_ids)
     assert reaper.reap(env) == {"requeued": [], "ended": []}  # published once

@@ -77,7 +77,8 @@ def test_rate_limit_is_per_client_and_says_when_to_retry():
                      for i in range(7)]
             assert codes[:5] == [200] * 5 and codes[5:] == [429, 429]  # made-up keys share the address's window
             r = await remote.get("/api/v1/x")
-            assert r.status_code == 429 and 1 <= int(r.headers["retry-after"]) <= 60 and "rate limit" in r.json()["detail"]
+            assert r.status_code == 429 and "rate limit" in r.json()["detail"]
+            assert 1 <= int(r.headers["retry-after"]) <= 60
             assert (await other.get("/api/v1/x")).status_code == 200  # another client
             assert (await remote.get("/index.html")).status_code == 200  # the static app is not limited
         async with _client(limited) as local:  # loopback without a key: the local user is not limited

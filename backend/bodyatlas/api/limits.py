@@ -139,8 +139,9 @@ class RateLimit:
 
 
 class CrossSiteGuard:
-    """Refuses a browser's cross-site write: an unsafe method whose Origin is neither the server's own
-    nor one of `origins` (CORS_ORIGINS). A text/plain or form POST needs no CORS preflight, so without
+    """Refuses a browser's cross-site write: an unsafe method whose Origin is neither the server's own,
+    nor a page served on this machine (localhost, 127.0.0.1: the Vite dev server), nor one of `origins`
+    (CORS_ORIGINS). A text/plain or form POST needs no CORS preflight, so without
     this a page on any site could make a visitor's browser write to a local or intranet BodyAtlas.
     Clients that are not browsers send no Origin and are not affected."""
 
@@ -156,8 +157,11 @@ class CrossSiteGuard:
         site = headers.get(b"sec-fetch-site", b"").decode("latin-1")
         if origin and origin != "null":
             host = headers.get(b"host", b"").decode("latin-1")
-            same = origin.split("://", 1)[-1] == host
-            if not same and origin not in self.origins:
+            origin_host = origin.split("://", 1)[-1]
+            same = origin_host == host
+            # a page served on this machine (the Vite dev server) is not another site
+            local = origin_host.rsplit(":", 1)[0] in ("localhost", "127.0.0.1", "[::1]")
+            if not (same or local) and origin not in self.origins:
                 return await _send_error(send, 403, f"cross-site request from {origin} refused "
                                                     "(allow the origin with BODYATLAS_CORS_ORIGINS)")
         elif origin == "null" or site == "cross-site":
