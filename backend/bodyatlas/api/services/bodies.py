@@ -69,7 +69,8 @@ def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
 def enrich(s: Session, body: Body, req: EnrichRequest) -> tuple[Body, Job]:
     """A new body: `body` moved along the population's measurement directions by `deltas`."""
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-    from bodyatlas.worker.tasks import pipeline_task_ids, queue_pipelines
+    from bodyatlas.api.services.datasets import queue
+    from bodyatlas.worker.tasks import pipeline_task_ids
 
     require_core("bodyatlas.population", "shape enrichment", 6)
     unknown = [k for k in req.deltas if k not in CANONICAL_MEASUREMENTS]
@@ -89,5 +90,5 @@ def enrich(s: Session, body: Body, req: EnrichRequest) -> tuple[Body, Job]:
     job.task_ids = pipeline_task_ids(job.id, "enriched")
     new.job_id = job.id
     s.commit()
-    queue_pipelines([(new.id, job.id, "enriched")])
+    queue([(new.id, job.id, "enriched")])  # a broker that is down: 503, and the reaper publishes it later
     return new, job
