@@ -32,7 +32,7 @@ class Settings(BaseSettings):
     max_upload_files: int = 100  # scan and landmark files in one upload, zip members included
     max_upload_total_mb: int = 1000  # bytes of one upload once its zips are unpacked
     max_vertices: int = 1_000_000  # checked from the header / a streaming count before a scan is parsed
-    max_text_mesh_mb: float = 16.0  # ASCII PLY/STL, OBJ, glTF: parsing costs ~200x the size in memory
+    max_text_mesh_mb: float = 16.0  # ASCII PLY/STL, OBJ, glTF: parsing costs 11-54x the size in memory
     max_rows: int = 100_000
     # Per verified API key (or client address), in the `limits` library's notation; "0" = off.
     rate_limit: str = "600/minute;120/10 seconds"

@@ -55,7 +55,7 @@ def scan_corpus() -> dict[str, bytes]:
         "over_vertex_limit.ply": _ply(rng.normal(size=(60_000, 3)) * 300, None),
         "zip_bomb.zip": _zip({"bomb.ply": b"\0" * 40_000_000}),
         "traversal.zip": _zip({"../../escape.ply": good_ply, "/abs/escape2.ply": good_ply}),
-        # text meshes cost ~20-80x their size while parsed: over BODYATLAS_MAX_TEXT_MESH_MB they never reach the parser
+        # text meshes cost 11-54x their size while parsed: over BODYATLAS_MAX_TEXT_MESH_MB they never reach the parser
         "ascii_over_text_limit.ply": trimesh.Trimesh(rng.normal(size=(40_000, 3)) * 300,
                                                      rng.integers(0, 40_000, size=(40_000, 3)),
                                                      process=False).export(file_type="ply", encoding="ascii"),

@@ -1,7 +1,7 @@
 """A scan file's cost, checked before any mesh reader parses it.
 
 Text meshes (ASCII PLY and STL, OBJ, glTF JSON) cost far more memory than their size
-while trimesh parses them (an ASCII PLY about 200x: 10 MB -> ~2 GB), so they are
+while trimesh parses them (an ASCII PLY 11-54x, `benchmarks/text_mesh_memory.py`), so they are
 refused above `max_text_mb`, and a vertex count that can be read without parsing
 (the PLY header's `element vertex N`, OBJ's `v` lines, counted in a streaming pass) is
 held to `max_vertices` first. Binary PLY, STL and GLB are bounded by the upload limit.
@@ -58,8 +58,8 @@ def check_scan_file(path: Path, fmt: str, max_vertices: int, max_text_mb: float)
     text = is_text_mesh(path, fmt)
     if text and size > max_text_mb * 1_000_000:
         raise ValueError(f"{path.name} is a text ({fmt.upper()}) mesh of {size / 1e6:.1f} MB, over the "
-                         f"{max_text_mb:g} MB limit for text meshes (parsing one costs ~200x its size in memory): "
-                         "export it as binary PLY or GLB")
+                         f"{max_text_mb:g} MB limit for text meshes (parsing one costs tens of times its size "
+                         "in memory): export it as binary PLY or GLB")
     n = None
     if fmt == "ply":
         m = _PLY_VERTEX.search(_ply_header(path))
