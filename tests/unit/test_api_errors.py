@@ -89,3 +89,14 @@ def test_only_input_errors_are_4xx_a_library_value_error_is_500(app, monkeypatch
         assert r.status_code == 422 and "furlong" in r.json()["detail"], r.text
 
     _run(app, go)
+
+
+def test_chart_optimisation_widths_must_be_finite(app):
+    async def go(c):
+        raw = b'{"dataset_id": "x", "dims": ["chest_girth"], "width": [NaN]}'
+        ds = (await c.post("/api/v1/datasets", json={"name": "o", "kind": "measurements"})).json()["id"]
+        r = await c.post("/api/v1/size-charts/optimize", content=raw.replace(b'"x"', f'"{ds}"'.encode()),
+                         headers={"content-type": "application/json"})
+        assert r.status_code == 422 and "finite" in r.json()["detail"], r.text
+
+    _run(app, go)

@@ -170,8 +170,8 @@ def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
         raise ValueError(f"unknown dim {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")
     if len(req.width) != len(req.dims):
         raise ValueError(f"give one width per dim: {len(req.dims)} dims, {len(req.width)} widths")
-    if any(w <= 0 for w in req.width):
-        raise ValueError("every effective width must be positive")
+    if not all(np.isfinite(w) and w > 0 for w in req.width):  # NaN passes a `<= 0` test
+        raise ValueError("every effective width must be a positive, finite number")
     dataset_population(s, req.dataset_id, req.dims, req.gender)  # 409 now rather than a failed job later
     job = Job(kind="optimize_chart", dataset_id=req.dataset_id, state="PENDING", stage="queued")
     s.add(job)
