@@ -27,6 +27,7 @@ def _blob_files(root):
 
 def test_deleting_a_dataset_erases_its_blobs_but_not_shared_ones(app, tmp_path):
     from bodyatlas.store.blobs import FolderBlobStore
+    from bodyatlas.store.derived import DerivedBlobs, derived_key
     from bodyatlas.store.models import Body
     from bodyatlas.worker.context import store
 
@@ -53,14 +54,18 @@ def test_deleting_a_dataset_erases_its_blobs_but_not_shared_ones(app, tmp_path):
                                                             s.get(Body, f["body_id"]).spectrum_key)}
             shared_key = blobs.put(shared_scan)
             assert all(blobs.exists(k) for k in keys_a) and len(keys_a) == 6
+            derived = DerivedBlobs(blobs)  # what the API derived from a mesh (its inertia): erased with it
+            mesh_a = blobs.put(b"mesh of y.ply")
+            derived.put(mesh_a, derived_key("inertia", mesh_a), b'{"mass_kg": 70}')
 
             assert (await c.delete(f"/api/v1/datasets/{a}")).status_code == 204
             assert blobs.exists(shared_key), "a scan dataset B still uses was erased"
             assert [k for k in keys_a if blobs.exists(k)] == [shared_key]
+            assert derived.get(mesh_a, derived_key("inertia", mesh_a)) is None
             r = await c.get(f"/api/v1/bodies/{up_b['files'][0]['body_id']}")
             assert r.status_code == 200
             assert (await c.delete(f"/api/v1/datasets/{b}")).status_code == 204
             assert not blobs.exists(shared_key)
 
     asyncio.run(go())
-    assert _blob_files(tmp_path / "blobs") == []  # nothing of either dataset is left on disk
+    assert _blob_files(tmp_path / "blobs") == []  # nothing of either dataset is left on disk (derived/ included)

@@ -7,15 +7,17 @@ computed, so it is named by the SHA-256 of what determines it:
     key = sha256(kind \\0 part_1 \\0 ... \\0 part_n)
 
 (the source blob's key, the parameters, the version of the code that computes it).
-Derived blobs live in their own folder, `<blob root>/derived/ab/cdef...`, so every key
-of the content-addressed folder still hashes to its bytes; deleting one only costs a
-recomputation.
+Derived blobs live in their own folder, `<blob root>/derived/<source key>/<derived key>`,
+so every key of the content-addressed folder still hashes to its bytes, and erasing a
+source (a body's mesh) erases what was derived from it (`erase`); deleting one only
+costs a recomputation.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -31,20 +33,23 @@ class DerivedBlobs:
     def __init__(self, blobs: FolderBlobStore):
         self.root = blobs.root / "derived"
 
-    def path(self, key: str) -> Path:
-        key = check_key(key)
-        return self.root / key[:2] / key[2:]
+    def path(self, source: str, key: str) -> Path:
+        return self.root / check_key(source) / check_key(key)
 
-    def get(self, key: str) -> bytes | None:
-        """The stored bytes, or None when nothing is stored under `key` yet."""
+    def get(self, source: str, key: str) -> bytes | None:
+        """The bytes derived from blob `source` under `key`, or None when nothing is stored yet."""
         try:
-            return self.path(key).read_bytes()
+            return self.path(source, key).read_bytes()
         except FileNotFoundError:
             return None
 
-    def put(self, key: str, data: bytes) -> None:
+    def erase(self, source: str) -> None:
+        """Everything derived from blob `source` (its owner erased it)."""
+        shutil.rmtree(self.root / check_key(source), ignore_errors=True)
+
+    def put(self, source: str, key: str, data: bytes) -> None:
         """Store atomically: two requests computing the same result at once both leave a whole file."""
-        dest = self.path(key)
+        dest = self.path(source, key)
         dest.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=".derived-")
         try:

@@ -116,11 +116,15 @@ def erase_unreferenced(s: Session, keys: set[str], blobs) -> int:
     """Erase the blobs among `keys` that no body row points at any more; returns how many.
 
     Blobs are content-addressed, so two bodies with the same bytes share one: it stays
-    while either row exists.
+    while either row exists. What was derived from an erased blob goes with it.
     """
+    from bodyatlas.store.derived import DerivedBlobs
+
     orphans = set(keys) - BodyRepository(s).referenced(set(keys))
+    derived = DerivedBlobs(blobs)
     for key in orphans:
         blobs.delete(key)
+        derived.erase(key)  # e.g. a body's cached inertia: personal data too
     return len(orphans)
 
 

@@ -49,12 +49,12 @@ def inertia_with_vertices(body: Body, density: str, blobs: FolderBlobStore) -> t
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state}, stage {body.stage})")
     key = _cache_key(body, density)
     cache = DerivedBlobs(blobs)
-    cached = cache.get(key)
+    cached = cache.get(body.mesh_key, key)
     if cached is not None:
         return json.loads(cached), None
     vertices = _body_vertices(body, blobs)
     result = body_inertia(vertices, density)  # a mesh that cannot be segmented raises ValueError: 422
-    cache.put(key, json.dumps(result).encode())
+    cache.put(body.mesh_key, key, json.dumps(result).encode())
     return result, vertices
 
 
