@@ -148,3 +148,21 @@ def test_enrichment_makes_a_new_body(stack, uploaded):
     assert 35 < grew < 65, grew  # +50 mm asked (issue 6 validates the +-10 mm figure)
     status, err = stack.call("POST", f"/bodies/{src['id']}/enrich", body={"deltas": {"wingspan": 5}})
     assert status == 422 and "wingspan" in err["detail"]
+
+
+def test_deleting_the_datasets_erases_every_scan_mesh_and_spectrum(stack, uploaded):
+    """Body scans are personal data: deleting their datasets leaves none of their blobs on disk
+    (fitted and synthesised meshes, representatives, enriched bodies, spectra, uploaded scans,
+    a cached inertia)."""
+    for key, n in (("rows", 20), ("scans", n_scans(stack))):  # finished (at once after the tests above)
+        stack.wait_bodies(uploaded[key]["id"], n, timeout=300)
+    rows_id = uploaded["rows"]["id"]
+    row_body = stack.ok("GET", f"/datasets/{rows_id}/bodies?source=row&state=SUCCESS&limit=1")["items"][0]
+    assert stack.ok("GET", f"/bodies/{row_body['id']}/inertia")["segments"]  # derived and cached
+    blob_root = stack.log_dir / "blobs"
+    assert any(p.is_file() for p in blob_root.rglob("*"))
+    for ds in (uploaded["scans"], uploaded["rows"]):
+        status, _ = stack.call("DELETE", f"/datasets/{ds['id']}")
+        assert status == 204
+    left = [p for p in blob_root.rglob("*") if p.is_file()]
+    assert left == [], f"{len(left)} blobs outlived their datasets: {left[:3]}"
