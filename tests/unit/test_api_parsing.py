@@ -95,3 +95,27 @@ def test_chart_csv_import_runs_off_the_event_loop_and_huge_cells_are_422(app_wit
             assert r.status_code == 422 and "cannot be read" in r.json()["detail"], r.text
 
     asyncio.run(go())
+
+
+def test_json_bodies_are_held_to_2_mb_before_the_event_loop_parses_them(app_with):
+    app = app_with()
+    big = b'{"name": "' + b"x" * 3_000_000 + b'", "unit": "in", "dims": [], "sizes": []}'
+
+    async def go():
+        async with _client(app) as c:
+            t0 = time.perf_counter()
+            r = await c.post("/api/v1/size-charts", content=big, headers={"content-type": "application/json"})
+            assert r.status_code == 413 and "2 MB limit" in r.json()["detail"], r.text
+            assert time.perf_counter() - t0 < 1.0
+
+            async def chunks():  # no Content-Length: cut as the bytes arrive
+                for i in range(0, len(big), 100_000):
+                    yield big[i:i + 100_000]
+
+            r = await c.post("/api/v1/size-charts", content=chunks(), headers={"content-type": "application/json"})
+            assert r.status_code == 413
+            r = await c.post("/api/v1/size-charts/csv", content=b"# unit: in\ndim,S\nchest,30\n" + b"#" * 1_500_000,
+                             headers={"content-type": "text/csv"})
+            assert r.status_code == 422  # not JSON: the CSV route's own 1 MB limit answers
+
+    asyncio.run(go())

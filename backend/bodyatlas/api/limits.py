@@ -28,23 +28,30 @@ async def _send_error(send, status: int, detail: str, headers: list | None = Non
 
 
 class BodySizeLimit:
-    def __init__(self, app, max_bytes: int):
+    """`max_bytes` for any body; `json_max_bytes` for JSON bodies, which FastAPI parses on the event loop
+    (every JSON request of this API is a few kB: a 200 MB one would hold the loop for seconds)."""
+
+    def __init__(self, app, max_bytes: int, json_max_bytes: int = 2_000_000):
         self.app = app
         self.max_bytes = max_bytes
+        self.json_max_bytes = json_max_bytes
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or self.max_bytes <= 0:
             return await self.app(scope, receive, send)
         headers = dict(scope.get("headers") or [])
         length = headers.get(b"content-length")
-        limit_mb = self.max_bytes / 1e6
+        max_bytes = self.max_bytes
+        if b"json" in headers.get(b"content-type", b"").lower():
+            max_bytes = min(max_bytes, self.json_max_bytes)
+        limit_mb = max_bytes / 1e6
         if length is not None:
             try:
-                too_big = int(length) > self.max_bytes
+                too_big = int(length) > max_bytes
             except ValueError:
                 return await _send_error(send, 400, "Content-Length is not a number")
             if too_big:
-                return await _send_error(send, 413, f"the request body is over the {limit_mb:.0f} MB limit")
+                return await _send_error(send, 413, f"the request body is over the {limit_mb:g} MB limit")
         received = 0
         started = refused = False
 
@@ -57,11 +64,11 @@ class BodySizeLimit:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_bytes:
+                if received > max_bytes:
                     refused = True
                     if not started:
                         started = True
-                        await _send_error(send, 413, f"the request body is over the {limit_mb:.0f} MB limit")
+                        await _send_error(send, 413, f"the request body is over the {limit_mb:g} MB limit")
                     return {"type": "http.disconnect"}
             return message
 
