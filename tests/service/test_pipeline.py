@@ -167,7 +167,7 @@ def test_chart_optimised_by_the_worker_and_round_tripped_as_csv(stack, uploaded)
     assert chart["name"] == "three from twenty" and len(chart["sizes"]) == 3
     assert chart["effective_width"]["chest_girth"] == pytest.approx(4.0, abs=1e-3)
     # the fit, recounted by hand from the bodies' measurements and the chart's brackets
-    people = stack.ok("GET", f"/datasets/{ds_id}/bodies?limit=100")["items"]
+    people = stack.ok("GET", f"/datasets/{ds_id}/bodies?source=row&state=SUCCESS&limit=100")["items"]
     mm = {"mm": 1.0, "cm": 10.0, "in": 25.4}[chart["unit"]]
     lo_hi = {}
     for size in chart["sizes"]:
@@ -188,3 +188,21 @@ def test_chart_optimised_by_the_worker_and_round_tripped_as_csv(stack, uploaded)
     for a, b in zip(got["sizes"], chart["sizes"]):
         for d in chart["dims"]:
             assert a["ranges"][d] == pytest.approx(b["ranges"][d], abs=0.01)
+
+
+def test_deleting_the_datasets_erases_every_scan_mesh_and_spectrum(stack, uploaded):
+    """Body scans are personal data: deleting their datasets leaves none of their blobs on disk
+    (fitted and synthesised meshes, representatives, enriched bodies, spectra, uploaded scans,
+    a cached inertia)."""
+    for key, n in (("rows", 20), ("scans", n_scans(stack))):  # finished (at once after the tests above)
+        stack.wait_bodies(uploaded[key]["id"], n, timeout=300)
+    rows_id = uploaded["rows"]["id"]
+    row_body = stack.ok("GET", f"/datasets/{rows_id}/bodies?source=row&state=SUCCESS&limit=1")["items"][0]
+    assert stack.ok("GET", f"/bodies/{row_body['id']}/inertia")["segments"]  # derived and cached
+    blob_root = stack.log_dir / "blobs"
+    assert any(p.is_file() for p in blob_root.rglob("*"))
+    for ds in (uploaded["scans"], uploaded["rows"]):
+        status, _ = stack.call("DELETE", f"/datasets/{ds['id']}")
+        assert status == 204
+    left = [p for p in blob_root.rglob("*") if p.is_file()]
+    assert left == [], f"{len(left)} blobs outlived their datasets: {left[:3]}"

@@ -9,16 +9,18 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from pathlib import Path
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from bodyatlas import __version__
 from bodyatlas.api.auth import authorize
-from bodyatlas.api.limits import BodySizeLimit, RateLimit, RequestTimeout
+from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
 from bodyatlas.api.schemas import ErrorOut
 from bodyatlas.api.routes import analyses, bodies, datasets, health, jobs, size_charts, template, uploads
 from bodyatlas.api.services import ServiceError
@@ -48,6 +50,24 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "; ".join(parts) or "invalid request"
 
 
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]
+
+
+def raised_by_bodyatlas(exc: BaseException) -> bool:
+    """True when the innermost Python frame that raised `exc` is BodyAtlas code.
+
+    BodyAtlas raises ValueError with a sentence for bad input (the core's convention); a
+    ValueError thrown from inside a library is not a statement about the input and must
+    not pass for one (422): it is an internal error (500).
+    """
+    tb, last = exc.__traceback__, None
+    while tb is not None:
+        last, tb = tb, tb.tb_next
+    if last is None:
+        return True  # raised without a traceback: constructed and raised by our own code
+    return Path(last.tb_frame.f_code.co_filename).resolve().is_relative_to(_PACKAGE_DIR)
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServiceError)
     async def _service_error(_req: Request, exc: ServiceError):
@@ -55,6 +75,10 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ValueError)
     async def _value_error(_req: Request, exc: ValueError):
+        if not raised_by_bodyatlas(exc):  # numpy, scipy, a driver...: a bug or a fault, not the user's input
+            log.error("unexpected error", exc_info=exc)
+            return JSONResponse({"detail": f"internal error ({type(exc).__name__}); see the server log"},
+                                status_code=500)
         return JSONResponse({"detail": str(exc) or "invalid input"}, status_code=422)
 
     @app.exception_handler(FileNotFoundError)
@@ -93,7 +117,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 start_demo_if_first_start(settings)
             except Exception as exc:  # noqa: BLE001 - the demo is a convenience: never keep the API down
                 log.warning("bodyatlas: the first-start demo could not be queued: %s", exc)
+        reaper = None
+        if settings.reaper_interval_s > 0:
+            from bodyatlas.worker.reaper import Reaper
+
+            reaper = Reaper(settings).start()
         yield
+        if reaper is not None:
+            reaper.stop()
 
     app = FastAPI(title="BodyAtlas", version=__version__, lifespan=lifespan,
                   description="Anthropometric population analysis: bodies in one template topology, "
@@ -104,10 +135,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
                            allow_methods=["*"], allow_headers=["*"])
     install_error_handlers(app)
-    # Outermost first: size and rate are refused before any work, then the timeout.
+    # Added innermost first: the Host check, then size and rate are refused before any work, then the timeout.
     app.add_middleware(RequestTimeout, seconds=settings.request_timeout_s)
-    app.add_middleware(RateLimit, per_minute=settings.rate_limit_per_minute, burst=settings.rate_limit_burst)
+    app.add_middleware(CrossSiteGuard, origins=settings.cors_origins)
+    app.add_middleware(RateLimit, rate=settings.rate_limit, storage=settings.rate_limit_storage,
+                       limit_loopback=settings.rate_limit_loopback, settings=settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_mb * 1_000_000 + 1_000_000)  # + multipart framing
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.resolved_allowed_hosts)
     app.include_router(health.router, prefix=API_PREFIX, responses=ERROR_RESPONSES)
     for r in (template.router, datasets.router, uploads.router, bodies.router, jobs.router, analyses.router,
               size_charts.router):

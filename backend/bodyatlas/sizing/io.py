@@ -171,15 +171,34 @@ def write_chart(chart: SizeChart, path, unit: str | None = None) -> Path:
 
 
 # ------------------------------------------------------------------------- CSV
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_text(value) -> str:
+    """A text cell safe to open in a spreadsheet: a leading = + - @ tab or CR is quoted with an apostrophe
+    (OWASP's advice against formula injection); `chart_from_csv` removes it again."""
+    text = str(value)
+    return "'" + text if text.startswith(_FORMULA_START) else text
+
+
+def _one_line(value) -> str:
+    return " ".join(str(value).split())  # a newline in a name must not start a row of its own
+
+
 def chart_to_csv(chart: SizeChart, unit: str | None = None) -> str:
-    """The chart in the seed's Table 4/5 layout (a single row for dims whose min = max in every size)."""
+    """The chart in the seed's Table 4/5 layout (a single row for dims whose min = max in every size).
+
+    Text cells (labels, representatives, the name) are escaped against formula injection (`csv_text`).
+    """
     d = chart_to_dict(chart, unit)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    buf.write(f"# name: {d['name']}\n# unit: {d['unit']}\n")
+    # metadata rows are single CSV cells starting with '#' (quoted when they hold a comma): never a formula
+    w.writerow([f"# name: {_one_line(d['name'])}"])
+    w.writerow([f"# unit: {d['unit']}"])
     if d.get("description"):
-        buf.write(f"# description: {' '.join(str(d['description']).split())}\n")
-    w.writerow(["dim"] + [s["label"] for s in d["sizes"]] + ["allowance"])
+        w.writerow([f"# description: {_one_line(d['description'])}"])
+    w.writerow(["dim"] + [csv_text(s["label"]) for s in d["sizes"]] + ["allowance"])
     for dim in d["dims"]:
         lo = [s["ranges"][dim][0] for s in d["sizes"]]
         hi = [s["ranges"][dim][1] for s in d["sizes"]]
@@ -190,8 +209,33 @@ def chart_to_csv(chart: SizeChart, unit: str | None = None) -> str:
             w.writerow([f"{dim} (min)"] + lo + [a])
             w.writerow([f"{dim} (max)"] + hi + [a])
     if any(s.get("representative") for s in d["sizes"]):
-        w.writerow(["representative"] + [s.get("representative", "") for s in d["sizes"]] + [""])
+        w.writerow(["representative"] + [csv_text(s.get("representative") or "") for s in d["sizes"]] + [""])
     return buf.getvalue()
+
+
+def split_min_max(label: str) -> tuple[str, str]:
+    """'chest (min)', 'chest_max', 'Chest [Max]' -> ('chest', 'min'|'max'); any other label -> (label, 'both').
+
+    A scan from the end in linear time (a regex with nested whitespace runs was cubic in them).
+    """
+    s = label.strip()
+    if s[-1:] in (")", "]"):
+        s = s[:-1].rstrip()
+    which = s[-3:].lower()
+    if which not in ("min", "max"):
+        return label, "both"
+    rest = s[:-3].rstrip()
+    if rest[-1:] in ("(", "["):
+        rest = rest[:-1]
+    end = len(rest)
+    while end and (rest[end - 1].isspace() or rest[end - 1] == "_"):
+        end -= 1
+    return (rest[:end], which) if rest[:end].strip() else (label, "both")
+
+
+def _unquote(text: str) -> str:
+    """Undo `csv_text`'s apostrophe before a formula character."""
+    return text[1:] if text.startswith("'") and text[1:2] in _FORMULA_START and len(text) > 1 else text
 
 
 def _canonical_dim(text: str) -> str:
@@ -200,7 +244,8 @@ def _canonical_dim(text: str) -> str:
         return t.replace(" ", "_")
     if t in DIM_ALIASES:
         return DIM_ALIASES[t]
-    raise ValueError(f"unknown dim {text.strip()!r} in the chart CSV: use canonical names "
+    shown = text.strip() if len(text.strip()) <= 60 else text.strip()[:60] + "..."
+    raise ValueError(f"unknown dim {shown!r} in the chart CSV: use canonical names "
                      f"({', '.join(CANONICAL_MEASUREMENTS)}) or Neck, Sleeve, Chest, Waist, Hip")
 
 
@@ -210,6 +255,11 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     body_lines = []
     for line in text.splitlines():
         s = line.strip()
+        if s.startswith('"#'):  # a metadata row written as one quoted cell (it holds a comma or a quote)
+            try:
+                s = next(csv.reader([s]))[0].strip()
+            except (csv.Error, StopIteration, IndexError):
+                pass
         m = re.match(r"#\s*(name|unit|description)\s*:\s*(.*)$", s, re.I)
         if m:
             meta[m.group(1).lower()] = m.group(2).strip()
@@ -217,7 +267,10 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
         if s.startswith("#") or not s.strip(", "):
             continue
         body_lines.append(line)
-    rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO("\n".join(body_lines)))]
+    try:
+        rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO("\n".join(body_lines)))]
+    except csv.Error as exc:  # e.g. a cell over the csv module's field limit (131,072 characters)
+        raise ValueError(f"the chart CSV cannot be read: {exc}") from None
     rows = [r for r in rows if any(r) and not r[0].startswith("#") and not r[0].lower().startswith(("% ", "%outl"))]
     if not rows:
         raise ValueError("the chart CSV is empty: it needs a header row of size labels and rows of min/max values")
@@ -233,7 +286,7 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     # Table 6: header "", "Cluster ID", labels...; rows "Chest", "Min", values...
     two_col = len(rows) > 1 and len(rows[1]) > 1 and rows[1][1].lower() in ("min", "max")
     start = 2 if two_col else 1
-    cols = header[start:]
+    cols = [_unquote(c) for c in header[start:]]
     allow_col = None
     for j, c in enumerate(cols):
         if "allowance" in c.lower():
@@ -248,7 +301,7 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
     current = None
     for r in rows[1:]:
         if r[0].strip().lower() == "representative":  # optional row: a body id or mesh per size
-            reps = {lab: v for lab, v in zip(labels, r[start:start + len(labels)]) if v}
+            reps = {lab: _unquote(v) for lab, v in zip(labels, r[start:start + len(labels)]) if v}
             continue
         if two_col:
             if r[0]:
@@ -258,11 +311,8 @@ def chart_from_csv(text: str, unit: str | None = None, name: str | None = None) 
             which = r[1].lower()
             dim = current
         else:
-            m = re.match(r"^(.*?)[\s_]*[\(\[]?\s*(min|max)\s*[\)\]]?\s*$", r[0], re.I)
-            if m and m.group(1).strip():
-                dim, which = _canonical_dim(m.group(1)), m.group(2).lower()
-            else:
-                dim, which = _canonical_dim(r[0]), "both"
+            name, which = split_min_max(r[0])
+            dim = _canonical_dim(name)
         vals = r[start:]
         a = None
         if allow_col is not None:

@@ -7,9 +7,9 @@ from sqlalchemy.orm import Session
 from bodyatlas.api.schemas import DatasetCreate, DatasetOut
 from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.settings import Settings
-from bodyatlas.store.models import Body, Dataset
+from bodyatlas.store.models import Body, Dataset, new_id
 from bodyatlas.store.repositories import (TERMINAL_BODY_STATES, AnalysisRepository, BodyRepository,
-                                          DatasetRepository, JobRepository)
+                                          DatasetRepository, JobRepository, erase_unreferenced)
 
 
 def get_dataset(s: Session, dataset_id: str) -> Dataset:
@@ -43,11 +43,23 @@ def require_kind(ds: Dataset, kind: str) -> None:
         raise Conflict(f"dataset {ds.id} holds {ds.kind}; create a dataset of kind {kind!r} for this upload")
 
 
-def delete_dataset(s: Session, dataset_id: str) -> None:
+def delete_dataset(s: Session, dataset_id: str, blobs=None) -> int:
+    """Delete the dataset's rows, then erase every blob (scan, mesh, spectrum) no other row uses.
+
+    Returns the number of blobs erased. A task of the dataset still running when it is
+    deleted erases what it stores itself (`worker.tasks.run_stage`).
+    """
     get_dataset(s, dataset_id)
     jobs = JobRepository(s).revoke_dataset(dataset_id)
     _revoke_tasks(jobs)
+    keys = BodyRepository(s).blob_keys(dataset_id)
     DatasetRepository(s).delete(dataset_id)
+    if blobs is None:
+        from bodyatlas.settings import get_settings
+        from bodyatlas.store.blobs import FolderBlobStore
+
+        blobs = FolderBlobStore(get_settings().resolved_blob_dir)
+    return erase_unreferenced(s, keys, blobs)
 
 
 def _revoke_tasks(jobs) -> None:
@@ -66,20 +78,25 @@ def new_body_with_job(s: Session, ds: Dataset, source: str, **fields) -> tuple[B
     """A PENDING body and its pipeline job (not yet queued). Returns (body, job_id)."""
     from bodyatlas.worker.tasks import pipeline_task_ids
 
-    body = Body(dataset_id=ds.id, source=source, state="PENDING", **fields)
-    s.add(body)
-    s.flush()
-    job = JobRepository(s).model(kind="body_pipeline", body_id=body.id, dataset_id=ds.id, state="PENDING",
-                                 stage="queued")
-    s.add(job)
-    s.flush()
-    job.task_ids = pipeline_task_ids(job.id, source)
-    body.job_id = job.id
-    return body, job.id
+    # ids given here, not by a flush per row: one flush at commit for a whole upload (1,000 rows: 5 s less)
+    body_id, job_id = new_id(), new_id()
+    body = Body(id=body_id, dataset_id=ds.id, source=source, state="PENDING", job_id=job_id, **fields)
+    job = JobRepository(s).model(id=job_id, kind="body_pipeline", body_id=body_id, dataset_id=ds.id, state="PENDING",
+                                 stage="queued", task_ids=pipeline_task_ids(job_id, source))
+    s.add_all([body, job])
+    return body, job_id
 
 
 def queue(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = None) -> None:
     """Queue (body_id, job_id, source) chains after the rows are committed."""
+    from bodyatlas.api.services import CoreUnavailable
     from bodyatlas.worker.tasks import queue_pipelines
 
-    queue_pipelines(items, analysis)
+    try:
+        queue_pipelines(items, analysis)
+    except Exception as exc:  # noqa: BLE001 - kombu raises many kinds when the broker is down
+        import logging
+
+        logging.getLogger("bodyatlas.api").error("the task queue is unreachable: %s", exc)
+        raise CoreUnavailable(f"the task queue is unreachable: {len(items)} bodies are stored and will be queued "
+                              "once it is back (the reaper publishes them)") from None
