@@ -156,7 +156,8 @@ def test_enrichment_makes_a_new_body(stack, uploaded):
 def test_chart_optimised_by_the_worker_and_round_tripped_as_csv(stack, uploaded):
     """POST /size-charts/optimize runs on the worker; its chart's fit is recounted from the bodies."""
     ds_id = uploaded["rows"]["id"]
-    assert stack.wait_bodies(ds_id, 20, timeout=900)["bodies"].get("SUCCESS") == 20
+    stack.wait_bodies(ds_id, 20, timeout=900)
+    assert stack.ok("GET", f"/datasets/{ds_id}/bodies?source=row&state=SUCCESS&limit=100")["total"] == 20
     q = stack.ok("POST", "/size-charts/optimize", 202, body={
         "dataset_id": ds_id, "dims": ["chest_girth", "waist_girth"], "width": [4, 4], "unit": "in", "sizes": 3,
         "name": "three from twenty"})

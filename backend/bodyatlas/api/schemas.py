@@ -155,7 +155,9 @@ class MeasurementUploadOut(BaseModel):
 
 class SyntheticRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    n: int = Field(ge=1, le=5000, description="number of bodies drawn from the demo distribution")
+    # at most 1,000 a request, so one request's work stays a few seconds (1,763 took over 10 s at load 10)
+    n: int = Field(ge=1, le=1000, description="number of bodies drawn from the demo distribution "
+                                               "(at most 1,000 a request; post again for more)")
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     analyse: bool = Field(default=False, description="queue an analysis (default parameters) once all bodies are done")
 

@@ -127,7 +127,7 @@ export const datasetsPage: Page = {
 
     function inputFor(ds: Dataset, uploads: HTMLElement): HTMLElement {
       if (ds.kind === "synthetic") {
-        const n = h("input", { type: "number", min: 1, max: 5000, value: 20, "aria-label": "number of bodies" });
+        const n = h("input", { type: "number", min: 1, max: 1000, value: 20, "aria-label": "number of bodies" });
         const seed = h("input", { type: "number", min: 0, value: 0, "aria-label": "seed" });
         const go = h("button", {}, "Synthesise");
         go.addEventListener("click", async () => {
