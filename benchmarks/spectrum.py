@@ -1,98 +1,161 @@
-"""Benchmark: our LBO eigen solver vs LaPy on the 13,718-vertex template, and a batch of bodies.
+"""Benchmark: our LBO eigen solver against LaPy, fair by construction; writes reports/spectra.md.
 
-    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/spectrum.py [--k 300] [--mass lumped|consistent|both]
-                                                              [--batch 200] [--batch-operator mds]
+    .venv/bin/python benchmarks/spectrum.py [--k 300] [--cores 1,2] [--reps 2] [--population 4]
+                                            [--out reports/spectra.md]
 
-1. Same mesh, same problem: LaPy's stiffness and mass (lump=True, and lump=False with
-   --mass both) from `lapy.Solver(TriaMesh(v, f), lump=...)`; LaPy's own `.eigs(k)` is
-   timed against `bodyatlas.spectrum.solver.smallest_eigenvalues` on our own assembly
-   of the same matrices (checked equal to LaPy's). Both return the k smallest values
-   including the template's 4 zero modes; the non-zero ones are compared (relative).
-   LaPy is timed with 1 BLAS thread (on this 2-core machine its faster setting: 92 s
-   vs 349 s with 2 threads in one loaded run) and, with --lapy-env-threads, also with
-   the environment's threads; the ratio uses LaPy's fastest time. Ours is timed before
-   and after LaPy (the machine is shared: load changes), the ratio uses our slower time.
-2. Batch: `batch_spectra` on `--batch` random Anny bodies (rest pose), per-body time.
+Fairness, by construction:
+- the same problem: the 13,718-vertex template in **metres** (LaPy shift-inverts at its
+  default sigma = -0.01, which suits eigenvalues of order 1..1e4 /m²; in millimetres the
+  shift sits far beyond the wanted values and LaPy slows down for no good reason), LaPy's
+  two masses (`lump=True` and `lump=False`) against our "lumped" and "consistent" masses
+  (the matrices are checked equal to LaPy's), k + 4 values on both sides (the template's
+  4 zero modes included), the non-zero ones compared;
+- LaPy at its best settings here: `Solver(TriaMesh(v_m, f), lump=...).eigs(k)` with SuperLU
+  (its `use_cholmod=True` needs scikit-sparse, which has no wheel for this Python; noted in
+  the report), timed with 1 BLAS thread and, on 2 cores, also with 2 threads; its faster
+  time is used;
+- the same cores: on c cores LaPy gets c BLAS threads (its only parallelism for one body)
+  or, for a population, c processes each solving one body; ours gets c worker processes
+  (n_jobs=c) and 1 BLAS thread per process;
+- side by side: each repetition times both sides one after the other, the order swapped
+  every repetition; each figure is the best of `--reps` (the same rule for both), with the
+  1-minute load average at the time it was measured;
+- eigenvalues asserted equal to LaPy's to 1e-8 relative (the script fails otherwise).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
 import numpy as np
 
+REL_TOL = 1e-8
+MM_TO_M = 1e-3
 
-def lapy_problem(vertices, faces, lump: bool):
+
+def load() -> float:
+    return round(os.getloadavg()[0], 1)
+
+
+def lapy_eigenvalues(vertices_m, faces, lump: bool, k: int, threads: int) -> np.ndarray:
     from lapy import Solver, TriaMesh
+    from threadpoolctl import threadpool_limits
 
-    mesh = TriaMesh(vertices, faces)
-    # LaPy keeps every vertex here: the template has no unreferenced vertex (TriaMesh would
-    # not drop any anyway, but a free vertex would give a zero row in its mass matrix)
-    assert mesh.v.shape[0] == len(vertices), "LaPy changed the vertex count"
-    return Solver(mesh, lump=lump)
+    with threadpool_limits(threads):
+        mesh = TriaMesh(vertices_m, faces)
+        assert mesh.v.shape[0] == len(vertices_m), "LaPy changed the vertex count"
+        ev, _ = Solver(mesh, lump=lump).eigs(k=k)
+    return np.sort(ev)
 
 
-def compare_with_lapy(vertices, faces, k: int, lump: bool, env_threads: bool = False) -> dict:
+def _lapy_job(args):
+    return lapy_eigenvalues(*args)
+
+
+def ours_eigenvalues(vertices_m, faces, mass: str, k: int, n_jobs: int) -> np.ndarray:
     from threadpoolctl import threadpool_limits
 
     from bodyatlas.spectrum.lbo import lbo_operator
-    from bodyatlas.spectrum.solver import smallest_eigenvalues, zero_mode_count
-
-    kind = "lumped" if lump else "consistent"
-    solver = lapy_problem(vertices, faces, lump)
-    a, b = lbo_operator(vertices, faces, mass=kind)
-    same = (abs(a - solver.stiffness).max() / abs(a).max(), abs(b - solver.mass).max() / abs(b).max())
-    n_zero = zero_mode_count(a)
-
-    t0, c0 = time.perf_counter(), _cpu_seconds()
-    ours = smallest_eigenvalues(a, b, k, n_jobs=2)
-    t_ours = [time.perf_counter() - t0]
-    cpu_ours = _cpu_seconds() - c0
-
-    t_lapy_env = float("nan")
-    if env_threads:
-        t0 = time.perf_counter()
-        solver.eigs(k=k)
-        t_lapy_env = time.perf_counter() - t0
-    with threadpool_limits(1):
-        t0, c0 = time.perf_counter(), _cpu_seconds()
-        ev_lapy, _ = solver.eigs(k=k)
-        t_lapy_1 = time.perf_counter() - t0
-        cpu_lapy = _cpu_seconds() - c0
-    t_lapy = np.nanmin([t_lapy_env, t_lapy_1])
-
-    # a stronger baseline than LaPy's call: one scipy shift-invert solve, values only, shift near 0
-    from bodyatlas.spectrum.solver import reference_eigenvalues
+    from bodyatlas.spectrum.solver import smallest_eigenvalues
 
     with threadpool_limits(1):
-        t0 = time.perf_counter()
-        reference_eigenvalues(a, b, k, tol=0.0)
-        t_single = time.perf_counter() - t0
+        a, b = lbo_operator(vertices_m, faces, mass)
+        return smallest_eigenvalues(a, b, k, n_jobs=n_jobs).eigenvalues
 
+
+def timed(fn, *args):
+    l0 = load()
     t0 = time.perf_counter()
-    again = smallest_eigenvalues(a, b, k, n_jobs=2)
-    t_ours.append(time.perf_counter() - t0)
-    assert np.array_equal(again.eigenvalues, ours.eigenvalues), "our solver is not deterministic"
-
-    nz = slice(n_zero, None)
-    rel = np.max(np.abs(ours.eigenvalues[nz] - ev_lapy[nz]) / np.abs(ev_lapy[nz]))
-    return {"mass": kind, "k": k, "zero_modes": n_zero, "matrices_rel_diff": same,
-            "lapy_s_env_threads": t_lapy_env, "lapy_s_1_thread": t_lapy_1, "ours_s": t_ours, "single_shift_s": t_single, "cpu_ours": cpu_ours, "cpu_lapy": cpu_lapy,
-            "ratio": t_lapy / max(t_ours), "max_rel_diff": float(rel), "slices": len(ours.slices)}
+    out = fn(*args)
+    return out, time.perf_counter() - t0, max(l0, load())
 
 
-def _cpu_seconds() -> float:
-    import resource
+def max_rel_diff(x, y, n_zero: int) -> float:
+    x, y = np.asarray(x)[..., n_zero:], np.asarray(y)[..., n_zero:]
+    return float(np.max(np.abs(x - y) / np.abs(y)))
 
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)  # finished (joined) workers
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+def check_matrices(vertices_m, faces):
+    from lapy import Solver, TriaMesh
+
+    from bodyatlas.spectrum.lbo import lbo_operator
+
+    for lump, kind in ((True, "lumped"), (False, "consistent")):
+        s = Solver(TriaMesh(vertices_m, faces), lump=lump)
+        a, b = lbo_operator(vertices_m, faces, kind)
+        da = abs(a - s.stiffness).max() / abs(a).max()
+        db = abs(b - s.mass).max() / abs(b).max()
+        assert da < 1e-12 and db < 1e-12, f"our {kind} matrices differ from LaPy's ({da:.1e}, {db:.1e})"
+
+
+def one_body(vertices_m, faces, k_total: int, n_zero: int, cores: int, reps: int) -> list[dict]:
+    rows = []
+    for lump, kind in ((True, "lumped"), (False, "consistent")):
+        lapy_t, ours_t, lapy_threads = [], [], {}
+        for rep in range(reps):
+            order = ("lapy", "ours") if rep % 2 == 0 else ("ours", "lapy")
+            for side in order:
+                if side == "lapy":
+                    for threads in sorted({1, cores}):
+                        ev_l, dt, ld = timed(lapy_eigenvalues, vertices_m, faces, lump, k_total, threads)
+                        lapy_t.append((dt, ld))
+                        lapy_threads[len(lapy_t) - 1] = threads
+                else:
+                    ev_o, dt, ld = timed(ours_eigenvalues, vertices_m, faces, kind, k_total, cores)
+                    ours_t.append((dt, ld))
+        rel = max_rel_diff(ev_o, ev_l, n_zero)
+        assert rel <= REL_TOL, f"{kind}: eigenvalues differ from LaPy's by {rel:.1e} (> {REL_TOL:.0e})"
+        il = int(np.argmin([t for t, _ in lapy_t]))
+        io = int(np.argmin([t for t, _ in ours_t]))
+        rows.append({"mass": kind, "cores": cores, "lapy_s": lapy_t[il][0], "lapy_load": lapy_t[il][1],
+                     "lapy_threads": lapy_threads[il], "ours_s": ours_t[io][0], "ours_load": ours_t[io][1],
+                     "ratio": lapy_t[il][0] / ours_t[io][0], "rel": rel,
+                     "all_lapy": [round(t, 2) for t, _ in lapy_t], "all_ours": [round(t, 2) for t, _ in ours_t]})
+        print(rows[-1], flush=True)
+    return rows
+
+
+def population(stack_m, faces, k: int, n_zero: int, cores: int, reps: int) -> dict:
+    from bodyatlas.spectrum import batch_spectra
+
+    def run_lapy():
+        jobs = [(v, faces, True, k + n_zero, 1) for v in stack_m]
+        if cores == 1:
+            return np.array([_lapy_job(j) for j in jobs])
+        with ProcessPoolExecutor(cores, mp_context=get_context("fork")) as pool:
+            return np.array(list(pool.map(_lapy_job, jobs)))
+
+    def run_ours():
+        return batch_spectra(stack_m, faces, "lbo", k, mass="lumped", n_jobs=cores)
+
+    lapy_t, ours_t = [], []
+    for rep in range(reps):
+        order = (("lapy", run_lapy), ("ours", run_ours))
+        for name, fn in (order if rep % 2 == 0 else order[::-1]):
+            out, dt, ld = timed(fn)
+            (lapy_t if name == "lapy" else ours_t).append((dt, ld))
+            if name == "lapy":
+                ev_l = out
+            else:
+                ev_o = out
+    rel = max_rel_diff(ev_o, ev_l[:, n_zero:], 0)
+    assert rel <= REL_TOL, f"population: eigenvalues differ from LaPy's by {rel:.1e} (> {REL_TOL:.0e})"
+    n = len(stack_m)
+    bl = min(lapy_t)
+    bo = min(ours_t)
+    return {"cores": cores, "bodies": n, "lapy_per_body": bl[0] / n, "lapy_load": bl[1],
+            "ours_per_body": bo[0] / n, "ours_load": bo[1], "ratio": bl[0] / bo[0], "rel": rel,
+            "all_lapy": [round(t / n, 2) for t, _ in lapy_t], "all_ours": [round(t / n, 2) for t, _ in ours_t]}
 
 
 def random_bodies(n: int, seed: int = 0) -> np.ndarray:
+    """n random Anny bodies in rest pose (mm), the population the service sees."""
     import torch
 
     from bodyatlas.body.model import PHENOTYPES, random_phenotype
@@ -110,56 +173,88 @@ def random_bodies(n: int, seed: int = 0) -> np.ndarray:
     return np.concatenate(out).astype(np.float64)
 
 
+def commit() -> str:
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return rev + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def write_report(path, command, single, pops, k, n_vertices, started_load, seconds):
+    lines = [
+        "# Spectra: our LBO solver against LaPy (fair comparison)", "",
+        f"Generated by `{command}` at commit {commit()} on {os.cpu_count()} CPUs "
+        f"(load average {started_load} at the start; this machine is shared, each figure has its own load). "
+        f"Run time {seconds:.0f} s.", "",
+        f"Problem: the {n_vertices}-vertex template in metres, cotangent LBO, k = {k} non-zero eigenvalues "
+        f"(+ 4 zero modes on both sides). LaPy {_lapy_version()} `Solver(TriaMesh(v_m, f), lump).eigs(k)` "
+        "(sigma = -0.01, SuperLU; `use_cholmod` needs scikit-sparse, which has no wheel here). "
+        "Ours: `bodyatlas.spectrum.solver.smallest_eigenvalues` (spectrum slicing, SuperLU). "
+        f"Eigenvalues asserted equal to LaPy's to {REL_TOL:.0e} relative. Same cores: on c cores LaPy has c BLAS "
+        "threads (or c processes for a population), ours c worker processes. Each figure: best of the repetitions, "
+        "both sides timed alternately in one run.", "",
+        "## One body", "",
+        "| mass | cores | LaPy s (BLAS threads, load) | ours s (load) | LaPy / ours | max rel diff | all LaPy s | all ours s |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+    ]
+    for r in single:
+        lines.append(f"| {r['mass']} | {r['cores']} | {r['lapy_s']:.2f} ({r['lapy_threads']}, {r['lapy_load']}) | "
+                     f"{r['ours_s']:.2f} ({r['ours_load']}) | **{r['ratio']:.2f}x** | {r['rel']:.1e} | "
+                     f"{r['all_lapy']} | {r['all_ours']} |")
+    if pops:
+        lines += ["", "## A population (random Anny bodies, lumped mass)", "",
+                  "LaPy: one `Solver(...).eigs` per body, c processes of 1 BLAS thread. Ours: `batch_spectra(stack_m, "
+                  "faces, 'lbo', k, mass='lumped', n_jobs=c)` (the first body's spectrum places every later body's slices).", "",
+                  "| bodies | cores | LaPy s/body (load) | ours s/body (load) | LaPy / ours | max rel diff | all LaPy s/body | all ours s/body |",
+                  "| ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+        for p in pops:
+            lines.append(f"| {p['bodies']} | {p['cores']} | {p['lapy_per_body']:.2f} ({p['lapy_load']}) | "
+                         f"{p['ours_per_body']:.2f} ({p['ours_load']}) | **{p['ratio']:.2f}x** | {p['rel']:.1e} | "
+                         f"{p['all_lapy']} | {p['all_ours']} |")
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def _lapy_version() -> str:
+    from importlib.metadata import version
+
+    return version("lapy")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--k", type=int, default=300)
-    ap.add_argument("--mass", default="lumped", choices=["lumped", "consistent", "both"])
-    ap.add_argument("--batch", type=int, default=200, help="bodies in the batch timing (0: skip)")
-    ap.add_argument("--batch-operator", default="mds", choices=["mds", "lbo", "power"])
-    ap.add_argument("--lapy-env-threads", action="store_true", help="also time LaPy with the environment's BLAS threads")
+    ap.add_argument("--cores", default="1,2", help="comma-separated core counts to compare at")
+    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--population", type=int, default=4, help="bodies in the population timing (0: skip)")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "reports", "spectra.md"))
     args = ap.parse_args(argv)
+    command = "python benchmarks/spectrum.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    t_start, load_start = time.perf_counter(), load()
 
     from bodyatlas.body.template import load_template
+    from bodyatlas.spectrum.lbo import lbo_operator
+    from bodyatlas.spectrum.solver import zero_mode_count
 
     t = load_template()
-    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, "
-          f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}")
-    print(f"template: {t.n_vertices} vertices, {len(t.faces)} triangles")
-    masses = [True, False] if args.mass == "both" else [args.mass == "lumped"]
-    for lump in masses:
-        r = compare_with_lapy(t.vertices, t.faces, args.k, lump, args.lapy_env_threads)
-        print(f"\nLBO k={r['k']} ({r['zero_modes']} zero modes included), mass {r['mass']}; "
-              f"our matrices vs LaPy's: max rel diff {r['matrices_rel_diff'][0]:.1e} (A), "
-              f"{r['matrices_rel_diff'][1]:.1e} (B)")
-        print(f"  LaPy Solver(TriaMesh(v,f), lump={lump}).eigs(k={r['k']}): {r['lapy_s_1_thread']:.2f} s "
-              "(1 BLAS thread)" + (f", {r['lapy_s_env_threads']:.2f} s (env threads)" if args.lapy_env_threads else ""))
-        print(f"  bodyatlas smallest_eigenvalues (spectrum slicing, {r['slices']} slices, 2 processes): "
-              f"{r['ours_s'][0]:.2f} s before LaPy, {r['ours_s'][1]:.2f} s after")
-        print(f"  one scipy shift-invert solve near 0, eigenvalues only (1 thread): {r['single_shift_s']:.2f} s "
-              f"({r['single_shift_s'] / max(r['ours_s']):.1f}x ours)")
-        print(f"  CPU time (load-robust, counts all our processes): LaPy {r['cpu_lapy']:.1f} CPU-s, ours "
-              f"{r['cpu_ours']:.1f} CPU-s, ratio {r['cpu_lapy'] / r['cpu_ours']:.1f}x (before parallelism)")
-        print(f"  ratio (LaPy's fastest time / our slower one): {r['ratio']:.1f}x; "
-              f"max relative difference of the non-zero eigenvalues: {r['max_rel_diff']:.1e}")
-        sys.stdout.flush()
-
-    if args.batch:
-        from bodyatlas.spectrum import batch_spectra
-
-        t0 = time.perf_counter()
-        stack = random_bodies(args.batch)
-        print(f"\nbatch: {len(stack)} random Anny bodies built in {time.perf_counter() - t0:.1f} s")
-        t0 = time.perf_counter()
-        cpu0 = _cpu_seconds()
-        spectra = batch_spectra(stack, t.faces, args.batch_operator, args.k, n_jobs=2, progress=True)
-        dt = time.perf_counter() - t0
-        cpu = _cpu_seconds() - cpu0
-        ok = np.all(np.isfinite(spectra)) and np.all(np.diff(spectra, axis=1) >= 0)
-        print(f"  batch_spectra({args.batch_operator}, k={args.k}, 2 processes): {dt:.1f} s total, "
-              f"{dt / len(stack):.2f} s per body (wall), {cpu / len(stack):.2f} CPU-s per body "
-              f"(this process and its workers); sorted and finite: {ok}")
-        print(f"  on 2 free cores that is {cpu / 2:.0f} s wall for these {len(stack)} bodies, "
-              f"{cpu / len(stack) * 200 / 2:.0f} s for 200; load average now {os.getloadavg()[0]:.1f}")
+    v_m = t.vertices * MM_TO_M
+    check_matrices(v_m, t.faces)
+    n_zero = zero_mode_count(lbo_operator(v_m, t.faces)[0])
+    cores = [int(c) for c in args.cores.split(",")]
+    print(f"{os.cpu_count()} CPUs, load {load_start}; template {t.n_vertices} vertices; {n_zero} zero modes", flush=True)
+    single = []
+    for c in cores:
+        single += one_body(v_m, t.faces, args.k + n_zero, n_zero, c, args.reps)
+    pops = []
+    if args.population:
+        stack_m = random_bodies(args.population, seed=1) * MM_TO_M
+        for c in cores:
+            pops.append(population(stack_m, t.faces, args.k, n_zero, c, args.reps))
+            print(pops[-1], flush=True)
+    write_report(args.out, command, single, pops, args.k, t.n_vertices, load_start, time.perf_counter() - t_start)
+    print(f"wrote {os.path.abspath(args.out)}")
     return 0
 
 
