@@ -41,7 +41,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import LinearOperator, eigsh, splu
 from threadpoolctl import threadpool_limits
 
-DEFAULT_SLICE_SIZE = 50
+DEFAULT_SLICE_SIZE = 30  # QDLDL factorisations are cheap: smaller slices, less Lanczos work (measured 30 < 50 < 80)
 _SYMBOLIC: dict[tuple, object] = {}  # one QDLDL analysis per sparsity pattern, per process
 
 
