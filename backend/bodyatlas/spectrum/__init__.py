@@ -2,6 +2,7 @@
 
     spectrum(vertices, faces, operator="mds", k=300) -> SpectrumResult
     batch_spectra(vertices_stack, faces, operator="mds", k=300) -> (n, k) array
+    PopulationSolver(faces, operator, k).solve(vertices) -> SpectrumResult (one body at a time)
 
 A spectrum is the k smallest eigenvalues of the operator's generalised problem
 A f = λ B f with the zero modes (one per connected component: the template has four,
@@ -30,7 +31,7 @@ from bodyatlas.spectrum.solver import (can_fork_workers, default_jobs, smallest_
 OPERATORS = ("mds", "lbo", "power")
 MAX_K = 500
 
-__all__ = ["OPERATORS", "SpectrumResult", "batch_spectra", "operator_matrices", "spectrum"]
+__all__ = ["OPERATORS", "PopulationSolver", "SpectrumResult", "batch_spectra", "operator_matrices", "spectrum"]
 
 
 @dataclass
@@ -115,20 +116,77 @@ def _check_zero_modes(values: np.ndarray, n_zero: int, a, b) -> None:
 
 # -- many bodies of one topology -------------------------------------------------------
 
-def _body_spectrum(args):
-    vertices, faces, edges, operator, k, n_zero, normalize_area, reference, ref_scale, mass, n_points, seed = args
-    v = check_vertices(vertices)
-    if degenerate_faces(v, faces).any():
-        raise ValueError("a body has degenerate triangles (zero area): its spectrum is undefined")
-    a, b = operator_matrices(v, faces, operator, mass=mass, n_points=n_points, seed=seed, edges=edges)
-    if operator == "power":
-        n_zero = zero_mode_count(a)
-    # the reference spectrum, rescaled to this body, places every slice at once
-    ref = None if reference is None else reference * (spectral_scale(a, b) / ref_scale)
-    values = smallest_eigenvalues(a, b, k + n_zero, n_jobs=1, reference=ref).eigenvalues[n_zero:]
-    if normalize_area:
-        values = values * _area_factor(operator, surface_area(v, faces))
-    return values
+class PopulationSolver:
+    """Spectra of a stream of bodies that share one triangle list (a dataset's bodies).
+
+    Work shared across bodies: the topology is checked once; the edge list and the
+    number of zero modes (components) are computed once; the solver's symbolic
+    factorisation (QDLDL's ordering and elimination tree, `solver.factorize`) is computed
+    once per process for the pattern every body and shift shares; and the last body's
+    spectrum, rescaled by trace(A)/trace(B), places every slice of the next body at once
+    (no sequential first slice that measures the eigenvalue density). A body with
+    degenerate triangles is refused, as in `batch_spectra` (its spectrum is undefined).
+
+        ps = PopulationSolver(faces, "lbo", k=300, mass="lumped")
+        values = [ps.eigenvalues(v) for v in bodies]
+    """
+
+    def __init__(self, faces, operator: str = "mds", k: int = 300, normalize_area: bool = False, *,
+                 mass: str = "voronoi", n_points: int = DEFAULT_POINTS, seed: int = 0, n_jobs: int | None = 1):
+        _check_request(operator, k)
+        self.faces = np.asarray(faces)
+        self.operator, self.k, self.normalize_area = operator, int(k), bool(normalize_area)
+        self.mass, self.n_points, self.seed, self.n_jobs = mass, n_points, seed, n_jobs
+        self.edges = None
+        self.n_vertices = 0
+        self.n_zero: int | None = None
+        self.reference: np.ndarray | None = None  # the last body's spectrum, zero modes included
+        self.reference_scale = 1.0
+
+    def _prime(self, vertices: np.ndarray) -> None:
+        f = check_faces(self.faces, len(vertices))
+        first = check_mesh(vertices, f, repair=False)  # the topology must be clean as it is
+        self.faces = first.faces
+        self.edges = mesh_edges(first.faces)
+        self.n_vertices = len(vertices)
+
+    def eigenvalues(self, vertices) -> np.ndarray:
+        """(k,) the body's first k non-zero eigenvalues (area-normalised if asked)."""
+        return self.solve(vertices).eigenvalues
+
+    def solve(self, vertices) -> SpectrumResult:
+        t0 = time.perf_counter()
+        v = check_vertices(vertices)
+        if self.edges is None:
+            self._prime(v)
+        if len(v) != self.n_vertices:
+            raise ValueError(f"a body has {len(v)} vertices, the population's first body had {self.n_vertices}")
+        if degenerate_faces(v, self.faces).any():
+            raise ValueError("a body has degenerate triangles (zero area): its spectrum is undefined")
+        a, b = operator_matrices(v, self.faces, self.operator, mass=self.mass, n_points=self.n_points,
+                                 seed=self.seed, edges=self.edges)
+        n_zero = self.n_zero if self.n_zero is not None and self.operator != "power" else zero_mode_count(a)
+        if self.n_zero is None:
+            self.n_zero = n_zero
+            if self.k + n_zero >= a.shape[0] - 1:
+                raise ValueError(f"k = {self.k} is too large for an operator of size {a.shape[0]} "
+                                 f"with {n_zero} components")
+        scale = spectral_scale(a, b)
+        ref = None if self.reference is None else self.reference * (scale / self.reference_scale)
+        values = smallest_eigenvalues(a, b, self.k + n_zero, n_jobs=self.n_jobs, reference=ref).eigenvalues
+        self.reference, self.reference_scale = values, scale
+        values = values[n_zero:]
+        if self.normalize_area:
+            values = values * _area_factor(self.operator, surface_area(v, self.faces))
+        return SpectrumResult(self.operator, self.k, values, a.shape[0], n_zero, time.perf_counter() - t0,
+                              self.normalize_area)
+
+
+_POOL_SOLVER: PopulationSolver | None = None  # the primed solver a forked worker inherits
+
+
+def _pool_body(vertices):
+    return _POOL_SOLVER.eigenvalues(vertices)
 
 
 def batch_spectra(vertices_stack, faces, operator: str = "mds", k: int = 300, normalize_area: bool = False, *,
@@ -136,11 +194,12 @@ def batch_spectra(vertices_stack, faces, operator: str = "mds", k: int = 300, no
                   n_jobs: int | None = None, progress: bool = False) -> np.ndarray:
     """(n, k) spectra of n bodies (n, V, 3) that share one triangle list `faces`.
 
-    Work shared across bodies: the topology is checked once, the edge list and the
-    number of components (zero modes) are computed once, and the first body's spectrum
-    places the shifts of every other body's slices (no sequential first slice), which
-    then run one body per worker process.
+    The bodies go through one `PopulationSolver`: the first body is solved with all
+    `n_jobs` processes (its slices in parallel), then the primed solver (topology checked,
+    edges, zero modes, the symbolic factorisation and the first spectrum as reference) is
+    inherited by `n_jobs` forked workers, each solving one body at a time.
     """
+    global _POOL_SOLVER
     _check_request(operator, k)
     stack = np.asarray(vertices_stack, dtype=np.float64)
     if stack.ndim != 3 or stack.shape[2] != 3:
@@ -148,29 +207,27 @@ def batch_spectra(vertices_stack, faces, operator: str = "mds", k: int = 300, no
     if len(stack) == 0:
         return np.empty((0, k))
     f = check_faces(faces, stack.shape[1])
-    first = check_mesh(stack[0], f, repair=False)  # the topology must be clean as it is
-    edges = mesh_edges(first.faces)
-    a0, b0 = operator_matrices(first.vertices, f, operator, mass=mass, n_points=n_points, seed=seed, edges=edges)
-    n_zero = zero_mode_count(a0)
-    full0 = smallest_eigenvalues(a0, b0, k + n_zero, n_jobs=n_jobs).eigenvalues
-    ref_scale = spectral_scale(a0, b0)
-    out = np.empty((len(stack), k))
-    out[0] = full0[n_zero:] * (_area_factor(operator, surface_area(first.vertices, f)) if normalize_area else 1.0)
-    jobs = [(stack[i], f, edges, operator, k, n_zero, normalize_area, full0, ref_scale, mass, n_points, seed)
-            for i in range(1, len(stack))]
     n_jobs = n_jobs or default_jobs()
+    solver = PopulationSolver(f, operator, k, normalize_area, mass=mass, n_points=n_points, seed=seed,
+                              n_jobs=n_jobs)
+    out = np.empty((len(stack), k))
     bar = _progress(len(stack), progress)
+    out[0] = solver.eigenvalues(stack[0])
     bar.update(1)
-    if n_jobs <= 1 or len(jobs) <= 1 or not can_fork_workers():
-        results = (_body_spectrum(j) for j in jobs)
-        for i, r in enumerate(results, start=1):
-            out[i] = r
+    solver.n_jobs = 1  # from here on, parallel across bodies
+    if n_jobs <= 1 or len(stack) <= 2 or not can_fork_workers():
+        for i in range(1, len(stack)):
+            out[i] = solver.eigenvalues(stack[i])
             bar.update(1)
     else:
-        with ProcessPoolExecutor(n_jobs, mp_context=get_context("fork")) as pool:
-            for i, r in enumerate(pool.map(_body_spectrum, jobs, chunksize=1), start=1):
-                out[i] = r
-                bar.update(1)
+        _POOL_SOLVER = solver
+        try:
+            with ProcessPoolExecutor(n_jobs, mp_context=get_context("fork")) as pool:
+                for i, r in enumerate(pool.map(_pool_body, stack[1:], chunksize=1), start=1):
+                    out[i] = r
+                    bar.update(1)
+        finally:
+            _POOL_SOLVER = None
     bar.close()
     return out
 

@@ -101,7 +101,8 @@ def factorize(matrix) -> object:
     """A solver for `matrix` (symmetric), with `.solve(b)`: QDLDL, reusing the symbolic analysis.
 
     The analysis of a pattern seen before in this process is reused (only the numeric
-    factorisation is redone). Falls back to SuperLU where QDLDL is not installed or its
+    factorisation is redone): the returned QDLDL solver is valid until the next
+    `factorize` call of the same pattern in this process. Falls back to SuperLU where QDLDL is not installed or its
     solution is inaccurate (a tiny pivot: LDLᵀ without pivoting on an indefinite matrix).
     """
     m = sp.csc_matrix(matrix)
@@ -112,15 +113,19 @@ def factorize(matrix) -> object:
         return splu(m)
     key = _pattern_key(m)
     solver = _SYMBOLIC.get(key)
-    if solver is None:
-        solver = qdldl.Solver(m)
-        if len(_SYMBOLIC) > 8:  # bounded: a process sees one or two topologies
-            _SYMBOLIC.clear()
-        _SYMBOLIC[key] = solver
-    else:
-        solver.update(m)
     probe = np.cos(np.arange(m.shape[0]) * 0.618) + 0.5
-    x = solver.solve(probe)
+    try:
+        if solver is None:
+            solver = qdldl.Solver(m)
+            if len(_SYMBOLIC) > 8:  # bounded: a process sees one or two topologies
+                _SYMBOLIC.clear()
+            _SYMBOLIC[key] = solver
+        else:
+            solver.update(m)
+        x = solver.solve(probe)
+    except (RuntimeError, ValueError):  # a zero pivot, or a pattern QDLDL cannot order
+        _SYMBOLIC.pop(key, None)
+        return splu(m)
     residual = np.abs(m @ x - probe).max() / (abs(m).max() * np.abs(x).max() + np.abs(probe).max())
     if not np.isfinite(residual) or residual > 1e-10:
         _SYMBOLIC.pop(key, None)
@@ -169,8 +174,12 @@ def _run(jobs, pool):
     return list(pool.map(_solve_slice_args, jobs))
 
 
-def merge_slices(slices: list[Slice]) -> tuple[np.ndarray, list[tuple[float, float]]]:
+def merge_slices(slices: list[Slice], floor: float = -np.inf) -> tuple[np.ndarray, list[tuple[float, float]]]:
     """Eigenvalues certified by the union of slices, each counted once; and the gaps left.
+
+    `floor`: a lower bound of the spectrum (below the smallest eigenvalue); the lowest slice
+    must certify down to it, else (floor, its lower end) is a gap and nothing is returned
+    (a slice placed from another body's spectrum may start above this body's first values).
 
     Slices are sorted by shift; between two overlapping neighbours the cut is placed in
     the widest gap between eigenvalues of their overlap, so that one eigenvalue found by
@@ -178,6 +187,8 @@ def merge_slices(slices: list[Slice]) -> tuple[np.ndarray, list[tuple[float, flo
     Returns the merged values (those below the first gap) and the uncovered intervals.
     """
     slices = sorted(slices, key=lambda s: s.shift)
+    if slices and slices[0].lo > floor:
+        return np.empty(0), [(floor, slices[0].lo)]
     values: list[np.ndarray] = []
     gaps: list[tuple[float, float]] = []
     lower = -np.inf
@@ -266,14 +277,16 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
                 shifts.append(2 * shifts[-1] - shifts[-2] if len(shifts) > 1 else 2 * shifts[-1])
         else:
             shifts = plan_shifts(reference, k, slice_size, multiple_of=n_jobs)
+        floor = _first_shift(stiffness, mass)  # A is PSD: every eigenvalue is above this shift
         for _ in range(max_rounds):
             slices += _run([(stiffness, mass, s, slice_size, tol) for s in shifts], pool)
-            values, gaps = merge_slices(slices)
+            values, gaps = merge_slices(slices, floor)
             if len(values) >= k and not (gaps and gaps[0][0] < values[k - 1]):
                 break
             if gaps:
-                # a slice centred in each gap (rare: the density estimate was off)
-                shifts = [0.5 * (lo + hi) for lo, hi in gaps]
+                # a slice centred in each gap (rare: the density estimate was off); below the
+                # lowest slice, one at the first shift, which certifies down past 0
+                shifts = [floor if lo == floor else 0.5 * (lo + hi) for lo, hi in gaps]
             else:
                 # not far enough: continue above the last certified value
                 top = max(slices, key=lambda s: s.hi)

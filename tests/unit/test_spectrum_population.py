@@ -1,0 +1,87 @@
+"""The population solver and the QDLDL factorisations against cold, independent solves.
+
+The reference is scipy's own shift-invert Lanczos (SuperLU, one shift near 0, tol 1e-12),
+a different factorisation and a different slicing than the solver under test.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import trimesh
+
+from bodyatlas.spectrum import PopulationSolver, batch_spectra, spectrum
+from bodyatlas.spectrum import solver as solver_mod
+from bodyatlas.spectrum.lbo import lbo_operator
+from bodyatlas.spectrum.solver import factorize, reference_eigenvalues, zero_mode_count
+
+
+def bodies(n: int, seed: int = 0):
+    """Sphere meshes (642 vertices) stretched, bent and roughened differently: one topology."""
+    base = trimesh.creation.icosphere(subdivisions=3)
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        v = base.vertices * rng.uniform(0.6, 1.8, 3)
+        v[:, 0] += 0.3 * rng.uniform(-1, 1) * v[:, 2] ** 2  # a bend no scaling gives
+        v += 0.01 * rng.standard_normal(v.shape)
+        out.append(v)
+    return np.array(out), np.asarray(base.faces)
+
+
+@pytest.mark.parametrize("mass", ["lumped", "consistent"])
+def test_population_matches_cold_solves_to_1e8(mass):
+    stack, faces = bodies(4)
+    k = 70  # above 1.5 slices of 30: sliced, with shifts placed from the previous body
+    ps = PopulationSolver(faces, "lbo", k, mass=mass, n_jobs=1)
+    for v in stack:
+        got = ps.solve(v)
+        a, b = lbo_operator(v, faces, mass)
+        n_zero = zero_mode_count(a)
+        ref = reference_eigenvalues(a, b, k + n_zero)[n_zero:]
+        assert got.n_components == n_zero == 1
+        assert len(got.eigenvalues) == k
+        rel = np.max(np.abs(got.eigenvalues - ref) / ref)
+        assert rel < 1e-8, rel
+    # every body after the first placed its slices from the previous spectrum
+    assert ps.reference is not None and len(ps.reference) == k + 1
+
+
+def test_symbolic_analysis_is_reused_across_shifts_and_bodies():
+    pytest.importorskip("qdldl")
+    stack, faces = bodies(2, seed=3)
+    solver_mod._SYMBOLIC.clear()
+    mats = []
+    for v in stack:
+        a, b = lbo_operator(v, faces, "consistent")
+        mats += [a - s * b for s in (-0.01, 3.0, 11.0)]
+    solvers = [factorize(m) for m in mats]
+    assert len(solver_mod._SYMBOLIC) == 1  # one pattern: six matrices, one analysis
+    assert all(s is solvers[0] for s in solvers)
+    # the shared solver holds the last numeric factorisation, and solves it exactly
+    rhs = np.linspace(-1, 1, mats[-1].shape[0])
+    x = solvers[-1].solve(rhs)
+    assert np.abs(mats[-1] @ x - rhs).max() < 1e-9 * np.abs(x).max()
+
+
+def test_factorize_falls_back_when_ldlt_without_pivoting_breaks_down():
+    # a zero first pivot: LDLᵀ without pivoting cannot factorise it, LU with pivoting can
+    m = sp.csc_matrix(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 2.0], [0.0, 2.0, 1.0]]))
+    rhs = np.array([1.0, 2.0, 3.0])
+    x = factorize(m).solve(rhs)
+    np.testing.assert_allclose(m @ x, rhs, atol=1e-12)
+
+
+def test_batch_spectra_equals_body_by_body_spectrum():
+    stack, faces = bodies(4, seed=5)
+    batch = batch_spectra(stack, faces, "lbo", k=50, n_jobs=2)
+    for v, row in zip(stack, batch):
+        single = spectrum(v, faces, "lbo", k=50, n_jobs=1).eigenvalues
+        np.testing.assert_allclose(row, single, rtol=1e-9)
+
+
+def test_population_refuses_a_body_of_another_size():
+    stack, faces = bodies(1)
+    ps = PopulationSolver(faces, "lbo", 10)
+    ps.solve(stack[0])
+    with pytest.raises(ValueError, match="vertices"):
+        ps.solve(stack[0][:-1])
