@@ -85,3 +85,19 @@ def test_population_refuses_a_body_of_another_size():
     ps.solve(stack[0])
     with pytest.raises(ValueError, match="vertices"):
         ps.solve(stack[0][:-1])
+
+
+def test_worker_spectrum_stage_streams_bodies_through_one_population_solver(template):
+    from bodyatlas.worker import tasks
+
+    tasks._SPECTRUM_SOLVERS.clear()
+    rng = np.random.default_rng(2)
+    bodies_ = [template.vertices * s + rng.normal(0, 0.3, template.vertices.shape) for s in (1.0, 1.08)]
+    outs = [tasks.spectrum_of(v, "lbo", 60) for v in bodies_]
+    assert list(tasks._SPECTRUM_SOLVERS) == [("lbo", 60)]
+    assert tasks._SPECTRUM_SOLVERS[("lbo", 60)].reference is not None  # the second body used the first's
+    for v, out in zip(bodies_, outs):
+        cold = spectrum(v, template.faces, "lbo", k=60, n_jobs=1)
+        assert out["n_components"] == cold.n_components == 4
+        np.testing.assert_allclose(out["eigenvalues"], cold.eigenvalues, rtol=1e-8)
+        assert out["seconds"] > 0

@@ -397,6 +397,9 @@ def spectrum_body(self, body_id: str, job_id: str) -> dict:
     return run_stage(self, "spectrum", body_id, job_id, _spectrum)
 
 
+_SPECTRUM_SOLVERS: dict = {}  # per worker process: (operator, k) -> bodyatlas.spectrum.PopulationSolver
+
+
 def spectrum_of(vertices: np.ndarray, operator: str, k: int) -> dict:
     mod = _core("bodyatlas.spectrum", "spectra")
     fn = getattr(mod, "spectrum", None)
@@ -405,9 +408,21 @@ def spectrum_of(vertices: np.ndarray, operator: str, k: int) -> dict:
     import inspect
 
     t0 = time.perf_counter()
-    # one process per worker: parallelism comes from more workers (a pool in a pool would oversubscribe)
-    kw = {"n_jobs": 1} if "n_jobs" in inspect.signature(fn).parameters else {}
-    out = fn(vertices, _template().faces, operator, k, **kw)
+    population = getattr(mod, "PopulationSolver", None)
+    if population is not None:
+        # one solver per worker process and (operator, k): the bodies a worker receives share the
+        # template's topology, symbolic factorisation and the previous body's spectrum (slice shifts)
+        key = (operator, int(k))
+        if key not in _SPECTRUM_SOLVERS:
+            _SPECTRUM_SOLVERS[key] = population(_template().faces, operator, int(k), n_jobs=1)
+        try:
+            out = _SPECTRUM_SOLVERS[key].solve(vertices)
+        except ValueError:  # e.g. degenerate triangles: the full path repairs (with a warning) or refuses
+            out = fn(vertices, _template().faces, operator, k, n_jobs=1)
+    else:
+        # one process per worker: parallelism comes from more workers (a pool in a pool would oversubscribe)
+        kw = {"n_jobs": 1} if "n_jobs" in inspect.signature(fn).parameters else {}
+        out = fn(vertices, _template().faces, operator, k, **kw)
     seconds = time.perf_counter() - t0
     if isinstance(out, dict):
         ev = out.get("eigenvalues")
