@@ -207,12 +207,12 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
         lines += ["", "## A population (random Anny bodies, lumped mass)", "",
                   "LaPy: one `Solver(...).eigs` per body, c processes of 1 BLAS thread. Ours: `batch_spectra(stack_m, "
                   "faces, 'lbo', k, mass='lumped', n_jobs=c)` (the first body's spectrum places every later body's slices).", "",
-                  "| bodies | cores | LaPy s/body (load) | ours s/body (load) | LaPy / ours | max rel diff | all LaPy s/body | all ours s/body |",
-                  "| ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+                  "| bodies | cores | LaPy s/body (load) | ours s/body (load) | LaPy / ours | max rel diff | all LaPy s/body | all ours s/body | code |",
+                  "| ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |"]
         for p in pops:
             lines.append(f"| {p['bodies']} | {p['cores']} | {p['lapy_per_body']:.2f} ({p['lapy_load']}) | "
                          f"{p['ours_per_body']:.2f} ({p['ours_load']}) | **{p['ratio']:.2f}x** | {p['rel']:.1e} | "
-                         f"{p['all_lapy']} | {p['all_ours']} |")
+                         f"{p['all_lapy']} | {p['all_ours']} | {p.get('commit', rev)} |")
     lines += ["", "## How to read it", "",
               "- The machine has 2 cores shared with other jobs; the load average beside each figure is the 1-minute "
               "load when it was measured (above 2 means the sides shared the cores with others). Both sides were "
@@ -274,6 +274,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--population", type=int, default=4, help="bodies in the population timing (0: skip)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "reports", "spectra.md"))
+    ap.add_argument("--skip-single", action="store_true", help="only the population timing")
     ap.add_argument("--render-log", help="write the report from a run's printed results (no timing)")
     ap.add_argument("--commit", help="with --render-log: the commit the logged run imported")
     args = ap.parse_args(argv)
@@ -294,13 +295,13 @@ def main(argv=None) -> int:
     print(f"# {command}\n{os.cpu_count()} CPUs, load {load_start}; template {t.n_vertices} vertices; {n_zero} zero modes",
           flush=True)
     single = []
-    for c in cores:
+    for c in ([] if args.skip_single else cores):
         single += one_body(v_m, t.faces, args.k + n_zero, n_zero, c, args.reps)
     pops = []
     if args.population:
         stack_m = random_bodies(args.population, seed=1) * MM_TO_M
         for c in cores:
-            pops.append(population(stack_m, t.faces, args.k, n_zero, c, args.reps))
+            pops.append({**population(stack_m, t.faces, args.k, n_zero, c, args.reps), "commit": rev})
             print(pops[-1], flush=True)
     write_report(args.out, command, single, pops, args.k, t.n_vertices, load_start, time.perf_counter() - t_start, rev)
     print(f"wrote {os.path.abspath(args.out)}; run time {time.perf_counter() - t_start:.0f} s")

@@ -18,7 +18,7 @@ Factorisation: QDLDL (the `qdldl` package, AMD ordering, LDLᵀ without pivoting
 suits the shifted Laplacians here; residuals are checked). Its symbolic analysis (ordering,
 elimination tree, the pattern of L) depends only on the sparsity pattern, which every
 shift and every body of one topology share: it is computed once per pattern and process
-(`symbolic_factor`) and each new A − σB only refactorises numerically (`update`), about
+(`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
 
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
@@ -30,6 +30,7 @@ slice from a previous body's spectrum and needs no sequential first slice.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -94,7 +95,8 @@ def solve_slice(stiffness, mass, shift: float, m: int, tol: float = 0.0) -> Slic
 
 
 def _pattern_key(m: sp.csc_matrix) -> tuple:
-    return (m.shape[0], m.nnz, hash(m.indptr.tobytes()), hash(m.indices.tobytes()))
+    # per thread too: a solver holds one numeric factorisation at a time
+    return (threading.get_ident(), m.shape[0], m.nnz, hash(m.indptr.tobytes()), hash(m.indices.tobytes()))
 
 
 def factorize(matrix) -> object:
@@ -102,8 +104,9 @@ def factorize(matrix) -> object:
 
     The analysis of a pattern seen before in this process is reused (only the numeric
     factorisation is redone): the returned QDLDL solver is valid until the next
-    `factorize` call of the same pattern in this process. Falls back to SuperLU where QDLDL is not installed or its
-    solution is inaccurate (a tiny pivot: LDLᵀ without pivoting on an indefinite matrix).
+    `factorize` call of the same pattern in this thread. Falls back to SuperLU where QDLDL
+    is not installed or its solution is inaccurate (a tiny pivot: LDLᵀ without pivoting on
+    an indefinite matrix).
     """
     m = sp.csc_matrix(matrix)
     m.sort_indices()
