@@ -82,3 +82,18 @@ def test_bad_requests_are_clear():
         cluster_features(X, 2, "dbscan")
     with pytest.raises(ValueError, match="'male' or 'female'"):
         cluster_population(X, ["male", "female", "x", "male", "female"], 2, by_gender=True)
+
+
+def test_large_population_ward_recovers_planted_groups_and_agrees_with_exact_ward():
+    from sklearn.metrics import adjusted_rand_score
+
+    from bodyatlas.population.clusters import ward_via_subclusters
+
+    rng = np.random.default_rng(4)
+    centres = rng.normal(0, 4.0, (6, 30))
+    truth = rng.integers(0, 6, 6000)
+    X = centres[truth] + rng.normal(0, 1.0, (6000, 30)) * rng.uniform(0.5, 1.5, 30)
+    approx = ward_via_subclusters(X, 6, n_sub=300)
+    assert adjusted_rand_score(truth, approx) > 0.95
+    exact = cluster_features(X, 6, "ward")  # 6,000 rows: the exact route
+    assert adjusted_rand_score(exact, approx) > 0.9

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 CLUSTER_METHODS = ("ward", "kmeans", "gmm")
+WARD_EXACT_MAX = 20_000  # exact Ward keeps n²/2 distances: 1.6 GB at 20k, 40 GB at 100k
+WARD_SUBCLUSTERS = 1_000
 GENDER_PREFIX = {"male": "M", "female": "F"}
 
 
@@ -32,6 +34,8 @@ def cluster_features(features: np.ndarray, n_clusters: int = 6, method: str = "w
         raise ValueError(f"cannot make {n_clusters} clusters of {len(X)} bodies")
     if n_clusters == 1:
         return np.zeros(len(X), dtype=int)
+    if method == "ward" and len(X) > WARD_EXACT_MAX:
+        return ward_via_subclusters(X, n_clusters, seed)
     if method == "ward":
         from scipy.cluster.hierarchy import fcluster, linkage  # noqa: PLC0415
 
@@ -50,6 +54,27 @@ def cluster_features(features: np.ndarray, n_clusters: int = 6, method: str = "w
         return GaussianMixture(n_clusters, covariance_type="full", n_init=3, random_state=seed,
                                reg_covar=1e-6 * float(z.var())).fit_predict(z)
     raise ValueError(f"unknown clustering method {method!r}: use one of {', '.join(CLUSTER_METHODS)}")
+
+
+def ward_via_subclusters(X: np.ndarray, n_clusters: int, seed: int = 0, n_sub: int = WARD_SUBCLUSTERS) -> np.ndarray:
+    """Ward for populations too large for exact linkage: mini-batch k-means into `n_sub`
+    sub-clusters (which minimises the same within-cluster sum of squares), then Ward on the
+    sub-cluster centroids, each body taking its sub-cluster's label (BIRCH's global step).
+    Above 20 features the sub-clustering runs on the leading 20 principal components
+    (spectra are strongly correlated: the sum of squares lives in a few directions).
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage  # noqa: PLC0415
+    from sklearn.cluster import MiniBatchKMeans  # noqa: PLC0415
+    from sklearn.decomposition import PCA  # noqa: PLC0415
+
+    if X.shape[1] > 20:
+        X = PCA(20, svd_solver="randomized", random_state=seed).fit_transform(X)
+    km = MiniBatchKMeans(min(n_sub, len(X)), batch_size=8192, n_init=1, max_iter=10, random_state=seed).fit(X)
+    used = np.unique(km.labels_)
+    tree = linkage(km.cluster_centers_[used], method="ward", metric="euclidean")
+    top = np.zeros(km.cluster_centers_.shape[0], dtype=int)
+    top[used] = fcluster(tree, n_clusters, criterion="maxclust") - 1
+    return top[km.labels_]
 
 
 def order_labels(labels: np.ndarray, order_by: np.ndarray | None) -> np.ndarray:
