@@ -206,7 +206,8 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
     if pops:
         lines += ["", "## A population (random Anny bodies, lumped mass)", "",
                   "LaPy: one `Solver(...).eigs` per body, c processes of 1 BLAS thread. Ours: `batch_spectra(stack_m, "
-                  "faces, 'lbo', k, mass='lumped', n_jobs=c)` (the first body's spectrum places every later body's slices).", "",
+                  "faces, 'lbo', k, mass='lumped', n_jobs=c)`: a `PopulationSolver` where a previous body's spectrum places the "
+                  "next body's slices (before 84601e8, the first body's placed all of them).", "",
                   "| bodies | cores | LaPy s/body (load) | ours s/body (load) | LaPy / ours | max rel diff | all LaPy s/body | all ours s/body | code |",
                   "| ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |"]
         for p in pops:
@@ -258,7 +259,7 @@ def render_log(args) -> int:
     command, header = lines[0].lstrip("# "), lines[1]
     rows = [ast.literal_eval(line) for line in lines[2:] if line.startswith("{")]
     single = [r for r in rows if "mass" in r]
-    pops = [r for r in rows if "bodies" in r]
+    pops = [{"commit": args.commit, **r} for r in rows if "bodies" in r]
     seconds = float(header.split("run time ")[1].split(" s")[0])
     load0 = float(header.split("load ")[1].split(";")[0])
     write_report(args.out, command, single, pops, int(command.split("--k ")[1].split()[0]), 13718, load0, seconds,
