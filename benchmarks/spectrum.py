@@ -229,11 +229,11 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
               "2-core times are no better than their 1-core times, so the 1-core rows are the cleaner comparison.",
               "",
               "## Not measured here (on paper)", "",
-              "- 100,000 spectra embedded and clustered in 60 s: not built in this round (Ward in "
-              "`population/clusters.py` is still exact scipy linkage, O(n²) memory: about 40 GB of distances at "
-              "100k, so it does not run on this 24 GB machine). The route: PCA to ~20 dimensions, MiniBatchKMeans "
-              "into ~2,000 sub-clusters, Ward on the weighted sub-cluster centroids, and a landmark map "
-              "(`manifold/landmark_isomap.py`) with out-of-sample placement of the rest.",
+              "- 100,000 spectra embedded and clustered: `benchmarks/scale_map.py` (reports/spectra-scale.md) times a "
+              "2-D PCA map and Ward through sub-clusters (`population/clusters.py`: exact scipy Ward below 20,000 rows, "
+              "above it PCA(20) + MiniBatchKMeans(1,000) and Ward on the centroids) on synthetic spectrum-like rows; "
+              "its map's trustworthiness is below the 0.95 target. A landmark map (`manifold/landmark_isomap.py`) "
+              "with out-of-sample placement is the next step, not built here.",
               "- A million bodies on the Celery/Redis deployment: the spectrum stage is per body and its cost is the "
               "single-core figure above per body; a worker process keeps one `PopulationSolver` per (operator, k), "
               "so its symbolic factorisation and slice plan are paid once per process, and throughput scales with "
