@@ -2,7 +2,7 @@
 
 A (stiffness) is symmetric positive semi-definite, B (mass) symmetric positive definite.
 Around a shift σ, shift-invert Lanczos (ARPACK through `scipy.sparse.linalg.eigsh`,
-with a SuperLU factorisation of A − σB) finds the m eigenvalues nearest σ, because the
+with a sparse LDLᵀ factorisation of A − σB) finds the m eigenvalues nearest σ, because the
 eigenvalues of (A − σB)⁻¹B are θ = 1/(λ − σ). Such a *slice* certifies the open
 interval (σ − r, σ + r), r = max |λ − σ| over the m values found: every eigenvalue in
 it has been found. Slices are placed so that their certified intervals overlap, run in
@@ -14,6 +14,13 @@ n·m² (orthogonalisation against the m-dimensional basis, restarts), so s slice
 m = k/s values do about 1/s of that work, and they are independent. Only eigenvalues are
 computed (no Ritz vectors).
 
+Factorisation: QDLDL (the `qdldl` package, AMD ordering, LDLᵀ without pivoting, which
+suits the shifted Laplacians here; residuals are checked). Its symbolic analysis (ordering,
+elimination tree, the pattern of L) depends only on the sparsity pattern, which every
+shift and every body of one topology share: it is computed once per pattern and process
+(`factorize`) and each new A − σB only refactorises numerically (`update`), about
+4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
+
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
 (Weyl's law: the counting function of a surface Laplacian grows about linearly)
 places the others. Bodies of one topology have similar spectra, so a batch places every
@@ -23,6 +30,7 @@ slice from a previous body's spectrum and needs no sequential first slice.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -34,7 +42,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import LinearOperator, eigsh, splu
 from threadpoolctl import threadpool_limits
 
-DEFAULT_SLICE_SIZE = 50
+DEFAULT_SLICE_SIZE = 30  # QDLDL factorisations are cheap: smaller slices, less Lanczos work (measured 30 < 50 < 80)
+_SYMBOLIC: dict[tuple, object] = {}  # one QDLDL analysis per sparsity pattern, per process
 
 
 @dataclass(frozen=True)
@@ -85,11 +94,54 @@ def solve_slice(stiffness, mass, shift: float, m: int, tol: float = 0.0) -> Slic
                  time.perf_counter() - t0)
 
 
+def _pattern_key(m: sp.csc_matrix) -> tuple:
+    # per thread too: a solver holds one numeric factorisation at a time
+    return (threading.get_ident(), m.shape[0], m.nnz, hash(m.indptr.tobytes()), hash(m.indices.tobytes()))
+
+
+def factorize(matrix) -> object:
+    """A solver for `matrix` (symmetric), with `.solve(b)`: QDLDL, reusing the symbolic analysis.
+
+    The analysis of a pattern seen before in this process is reused (only the numeric
+    factorisation is redone): the returned QDLDL solver is valid until the next
+    `factorize` call of the same pattern in this thread. Falls back to SuperLU where QDLDL
+    is not installed or its solution is inaccurate (a tiny pivot: LDLᵀ without pivoting on
+    an indefinite matrix).
+    """
+    m = sp.csc_matrix(matrix)
+    m.sort_indices()
+    try:
+        import qdldl
+    except ImportError:  # an optional speed-up: SuperLU gives the same values
+        return splu(m)
+    key = _pattern_key(m)
+    solver = _SYMBOLIC.get(key)
+    probe = np.cos(np.arange(m.shape[0]) * 0.618) + 0.5
+    try:
+        if solver is None:
+            solver = qdldl.Solver(m)
+            if len(_SYMBOLIC) > 8:  # bounded: a process sees one or two topologies
+                _SYMBOLIC.clear()
+            _SYMBOLIC[key] = solver
+        else:
+            solver.update(m)
+        x = solver.solve(probe)
+    except (RuntimeError, ValueError):  # a zero pivot, or a pattern QDLDL cannot order
+        _SYMBOLIC.pop(key, None)
+        return splu(m)
+    residual = np.abs(m @ x - probe).max() / (abs(m).max() * np.abs(x).max() + np.abs(probe).max())
+    if not np.isfinite(residual) or residual > 1e-10:
+        _SYMBOLIC.pop(key, None)
+        return splu(m)
+    return solver
+
+
 def _nearest_eigenvalues(stiffness, mass, shift: float, m: int, tol: float) -> np.ndarray:
     a = sp.csc_matrix(stiffness)
     b = sp.csc_matrix(mass)
     n = a.shape[0]
-    lu = splu((a - shift * b).tocsc())
+    # B's pattern is diagonal or A's: every shift and body of a topology shares one pattern
+    lu = factorize(a - shift * b)
     op_inv = LinearOperator((n, n), matvec=lu.solve, dtype=np.float64)
     # a fixed start vector makes results reproducible run to run
     v0 = np.cos(np.arange(n) * 0.7548776662466927) + 1.5
@@ -125,8 +177,12 @@ def _run(jobs, pool):
     return list(pool.map(_solve_slice_args, jobs))
 
 
-def merge_slices(slices: list[Slice]) -> tuple[np.ndarray, list[tuple[float, float]]]:
+def merge_slices(slices: list[Slice], floor: float = -np.inf) -> tuple[np.ndarray, list[tuple[float, float]]]:
     """Eigenvalues certified by the union of slices, each counted once; and the gaps left.
+
+    `floor`: a lower bound of the spectrum (below the smallest eigenvalue); the lowest slice
+    must certify down to it, else (floor, its lower end) is a gap and nothing is returned
+    (a slice placed from another body's spectrum may start above this body's first values).
 
     Slices are sorted by shift; between two overlapping neighbours the cut is placed in
     the widest gap between eigenvalues of their overlap, so that one eigenvalue found by
@@ -134,6 +190,8 @@ def merge_slices(slices: list[Slice]) -> tuple[np.ndarray, list[tuple[float, flo
     Returns the merged values (those below the first gap) and the uncovered intervals.
     """
     slices = sorted(slices, key=lambda s: s.shift)
+    if slices and slices[0].lo > floor:
+        return np.empty(0), [(floor, slices[0].lo)]
     values: list[np.ndarray] = []
     gaps: list[tuple[float, float]] = []
     lower = -np.inf
@@ -222,14 +280,16 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
                 shifts.append(2 * shifts[-1] - shifts[-2] if len(shifts) > 1 else 2 * shifts[-1])
         else:
             shifts = plan_shifts(reference, k, slice_size, multiple_of=n_jobs)
+        floor = _first_shift(stiffness, mass)  # A is PSD: every eigenvalue is above this shift
         for _ in range(max_rounds):
             slices += _run([(stiffness, mass, s, slice_size, tol) for s in shifts], pool)
-            values, gaps = merge_slices(slices)
+            values, gaps = merge_slices(slices, floor)
             if len(values) >= k and not (gaps and gaps[0][0] < values[k - 1]):
                 break
             if gaps:
-                # a slice centred in each gap (rare: the density estimate was off)
-                shifts = [0.5 * (lo + hi) for lo, hi in gaps]
+                # a slice centred in each gap (rare: the density estimate was off); below the
+                # lowest slice, one at the first shift, which certifies down past 0
+                shifts = [floor if lo == floor else 0.5 * (lo + hi) for lo, hi in gaps]
             else:
                 # not far enough: continue above the last certified value
                 top = max(slices, key=lambda s: s.hi)
