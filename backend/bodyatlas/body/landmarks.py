@@ -122,6 +122,12 @@ def find_landmarks(template) -> dict[str, int]:
         c = ids[on_side & (np.abs(x - shoulder[0]) < 10) & (np.abs(y - shoulder[1]) < 30) & (z > shoulder[2])]
         lm[f"{side}_acromion"] = _argbest(c, z[c], f"{side}_acromion")
 
+        # Axilla (armpit, ANSUR II axilla height): the lowest point of the seam between the arm and the
+        # trunk, i.e. the lowest arm vertex (skin weight mostly on arm bones) with a trunk neighbour.
+        edges = template.faces[:, [0, 1, 2, 1, 2, 0]].reshape(-1, 2)
+        seam = edges[arm_s[edges[:, 0]] & trunk[edges[:, 1]], 0]
+        lm[f"{side}_axilla"] = _argbest(seam, -z[seam], f"{side}_axilla")
+
         # Elbow and wrist points: in the arm's cross-section at the joint, extreme along a direction.
         def section_extreme(joint, axis, direction, what, half_width=8.0):
             axis = axis / np.linalg.norm(axis)

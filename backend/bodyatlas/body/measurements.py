@@ -97,12 +97,18 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull
 
-from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASUREMENTS
+from bodyatlas.body.heights import HEIGHT_LANDMARKS
+from bodyatlas.body.names import BREADTH_MEASUREMENTS, CANONICAL_MEASUREMENTS, HEIGHT_MEASUREMENTS, MEASURABLE
 
 LEG_GIRTHS = ("thigh_girth", "calf_girth", "lower_thigh_girth")
 ARM_GIRTHS = ("wrist_girth", "forearm_girth")
 LIMB_GIRTHS = LEG_GIRTHS + ARM_GIRTHS
 LEG_MEASUREMENTS = LEG_GIRTHS + ("foot_length",)  # those whose definitions use the leg's vertices
+# breadth / depth -> (the girth whose plane it is taken in, axis: 0 = x (breadth), 1 = y (depth)); hip_breadth has
+# its own plane (the trochanterion's)
+BREADTH_PLANES = {"chest_breadth": ("chest_girth", 0), "chest_depth": ("chest_girth", 1),
+                  "waist_breadth": ("waist_girth", 0), "waist_depth": ("waist_girth", 1),
+                  "hip_breadth": ("hip_breadth", 0), "buttock_depth": ("hip_girth", 1)}
 GIRTHS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "neck_base_girth") + LIMB_GIRTHS
 PATH_SAMPLING_MM = 20.0
 SLEEVE_POSTURE_ALLOWANCE_MM = 45.0
@@ -230,7 +236,7 @@ def definitions():
     section_edges["wrist_girth"] = forearm_edges[near_wrist[forearm_edges].all(axis=1)]
     section_edges["forearm_girth"] = forearm_edges
     foot_axis, foot_ends = foot_definition(t, LEG_SIDE)
-    for g in ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + LEG_GIRTHS:
+    for g in ("chest_girth", "waist_girth", "hip_girth", "hip_breadth", "neck_girth") + LEG_GIRTHS:
         e = neck_edges if g == "neck_girth" else leg_edges if g in LEG_GIRTHS else trunk_edges
         o, nrm = planes[g]
         origins = t.vertices[levels[g]] if g in levels else o[None]
@@ -358,6 +364,7 @@ def girth_planes(vertices: np.ndarray, landmarks=None, calf_levels=None) -> dict
         "chest_girth": (bust, up),
         "waist_girth": (v[lm["omphalion"]], up),
         "hip_girth": (v[lm["buttock_point"]], up),
+        "hip_breadth": (v[lm["right_trochanterion"]], up),
         "neck_base_girth": (0.5 * (cerv + supra), neck_normal),
         "neck_girth": (v[lm["laryngeal_prominence"]], neck_normal),  # one of the levels tried
         "thigh_girth": (v[lm[f"{LEG_SIDE}_gluteal_furrow"]], up),
@@ -388,15 +395,21 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
     if not np.isfinite(v).all():
         raise ValueError("the body's vertices contain NaN or infinite values")
     names = CANONICAL_MEASUREMENTS if names is None else tuple(names)
-    unknown = [n for n in names if n not in MEASUREMENTS]
+    unknown = [n for n in names if n not in MEASURABLE]
     if unknown:
-        raise ValueError(f"unknown measurements {unknown}: known ones are {', '.join(MEASUREMENTS)}")
+        raise ValueError(f"unknown measurements {unknown}: known ones are {', '.join(MEASURABLE)}")
     lm = d["landmarks"]
     zb = v[d["body_vertices"], 2]
     out: dict[str, float] = {}
-    planes = girth_planes(v) if any(n in GIRTHS for n in names) else {}
+    planes = girth_planes(v) if any(n in GIRTHS or n in BREADTH_PLANES for n in names) else {}
     for n in names:
-        if n == "stature":
+        if n in HEIGHT_MEASUREMENTS:
+            out[n] = float(np.mean([v[lm[k], 2] for k in HEIGHT_LANDMARKS[n]]) - zb.min())
+        elif n in BREADTH_MEASUREMENTS:
+            plane, axis = BREADTH_PLANES[n]
+            pts = section_points(v, d["section_edges"][plane], *planes[plane])
+            out[n] = float(np.ptp(pts[:, axis])) if len(pts) else 0.0
+        elif n == "stature":
             out[n] = float(zb.max() - zb.min())
         elif n == "inseam":
             out[n] = float(v[lm["crotch"], 2] - zb.min())

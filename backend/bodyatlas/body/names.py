@@ -23,8 +23,48 @@ OPTIONAL_MEASUREMENTS = (
     "forearm_girth",  # right forearm, largest girth perpendicular to it
     "foot_length",  # right foot, heel to the tip of the longest toe
     "hand_length",  # right hand, stylion to the tip of the middle finger
+) + (
+    # Landmark heights fitted as targets (ANSUR II's "... height": the standing surface to the landmark,
+    # vertical), measured as the landmark's height above the lowest skin vertex (the sole); landmark rules in
+    # body/landmarks.py. The synthesis fits them with the length controls and its vertical re-map
+    # (body/heights.py) then places each exactly at the person's height.
+    "lateral_malleolus_height",  # right lateral malleolus (most lateral ankle point at the ankle joint)
+    "knee_height",  # right mid-patella (ANSUR kneeheightmidpatella: most anterior knee point at the joint)
+    "buttock_height",  # buttock point (greatest posterior protrusion of the buttock)
+    "waist_height",  # omphalion (ANSUR waistheightomphalion: the navel, the front midline's deepest dimple)
+    "chest_height",  # the bust points' mean height (ANSUR chestheight: the nipple, most anterior chest point)
+    "axilla_height",  # right axilla (lowest point of the seam between the arm and the trunk)
+    "suprasternale_height",  # suprasternale (jugular notch, anterior midline at the clavicles' heads)
+    "cervicale_height",  # cervicale (C7, posterior midline at the neck's root joint)
 )
-MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS
+HEIGHT_TARGETS = OPTIONAL_MEASUREMENTS[7:]
+# Measured (by name) and compared with ANSUR II, never fitted: definitions that differ from ANSUR's on
+# Anny's mesh by a bias the fit would otherwise spread over the body (reports/synthesis.md, "ANSUR II
+# fidelity"). Heights as above; breadths and depths (ANSUR: beam caliper, standing, horizontal) are the x
+# (breadth) or y (depth) extent of the trunk's horizontal section through the landmark (the arms' vertices
+# dropped, as for the trunk girths).
+REPORTED_MEASUREMENTS = (
+    "acromial_height",  # right acromion: our skin top above the shoulder joint in A-pose, ANSUR's bony tip, arms down
+    "iliocristale_height",  # right iliocristale: our rule puts it at the omphalion's height (ANSUR: 5 mm above)
+    "trochanterion_height",  # right trochanterion: halfway between crotch and hip joint (lateral hip point)
+    "chest_breadth",  # at the bust points' height
+    "chest_depth",  # at the bust points' height
+    "waist_breadth",  # at the omphalion
+    "waist_depth",  # at the omphalion
+    "hip_breadth",  # at the trochanterion (the hips' lateral protrusion)
+    "buttock_depth",  # at the buttock point
+)
+HEIGHT_MEASUREMENTS = HEIGHT_TARGETS + REPORTED_MEASUREMENTS[:3]
+BREADTH_MEASUREMENTS = REPORTED_MEASUREMENTS[3:]
+# ANSUR II columns a standing mesh in Anny's A-pose does not define, and why (not measured):
+# bideltoidbreadth and shouldercircumference (the deltoids' breadth needs the arms hanging at the
+# sides; Anny's rest pose holds them 42 deg out), bicepscircumferenceflexed (flexed muscle), every
+# sitting measurement (sittingheight, kneeheightsitting, ...: another posture), span and reaches
+# (arms outstretched), tenthribheight and waistbacklength/waistfrontlengthsitting (landmarks
+# Anny's surface does not show: the 10th rib, the posterior waist), wristheight, tibialheight,
+# lateralfemoralepicondyleheight (bony points under the skin with no surface rule here yet).
+MEASUREMENTS = CANONICAL_MEASUREMENTS + OPTIONAL_MEASUREMENTS  # every one a target when a row has it
+MEASURABLE = MEASUREMENTS + REPORTED_MEASUREMENTS  # what `measure` takes by name
 
 ANSUR_COLUMNS = {
     "stature": "stature",
@@ -44,6 +84,23 @@ ANSUR_COLUMNS = {
     "forearm_girth": "forearmcircumferenceflexed",  # fist clenched; ours is relaxed (reports/inertia.md)
     "foot_length": "footlength",
     "hand_length": "handlength",
+    "cervicale_height": "cervicaleheight",
+    "suprasternale_height": "suprasternaleheight",
+    "acromial_height": "acromialheight",
+    "axilla_height": "axillaheight",
+    "chest_height": "chestheight",
+    "waist_height": "waistheightomphalion",
+    "iliocristale_height": "iliocristaleheight",
+    "trochanterion_height": "trochanterionheight",
+    "buttock_height": "buttockheight",
+    "knee_height": "kneeheightmidpatella",
+    "lateral_malleolus_height": "lateralmalleolusheight",
+    "chest_breadth": "chestbreadth",
+    "chest_depth": "chestdepth",
+    "waist_breadth": "waistbreadth",
+    "waist_depth": "waistdepth",
+    "hip_breadth": "hipbreadth",
+    "buttock_depth": "buttockdepth",
 }
 
 # Plausible adult ranges in mm, used to reject rows such as "a chest of 5 mm" or "a stature of 4 m".
@@ -66,4 +123,22 @@ PLAUSIBLE_RANGE_MM = {
     "forearm_girth": (150.0, 500.0),  # ANSUR II training split: 217-402 mm
     "foot_length": (150.0, 400.0),  # ANSUR II training split: 198-316 mm
     "hand_length": (120.0, 300.0),  # ANSUR II training split: 145-235 mm
+    # heights, breadths, depths: about twice ANSUR II's training-split ranges
+    "cervicale_height": (1000.0, 2000.0),
+    "suprasternale_height": (950.0, 1900.0),
+    "acromial_height": (950.0, 1900.0),
+    "axilla_height": (850.0, 1750.0),
+    "chest_height": (800.0, 1700.0),
+    "waist_height": (650.0, 1450.0),
+    "iliocristale_height": (650.0, 1450.0),
+    "trochanterion_height": (550.0, 1250.0),
+    "buttock_height": (550.0, 1250.0),
+    "knee_height": (300.0, 700.0),
+    "lateral_malleolus_height": (30.0, 130.0),
+    "chest_breadth": (180.0, 450.0),
+    "chest_depth": (150.0, 450.0),
+    "waist_breadth": (180.0, 550.0),
+    "waist_depth": (120.0, 500.0),
+    "hip_breadth": (230.0, 550.0),
+    "buttock_depth": (150.0, 450.0),
 }

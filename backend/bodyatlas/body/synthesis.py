@@ -37,10 +37,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, FOREARM_LEVELS, LEG_GIRTHS, LEG_MEASUREMENTS,
-                                         LEG_SIDE, SLEEVE_POSTURE_ALLOWANCE_MM, definitions, measure)
+from bodyatlas.body.heights import HEIGHT_KNOTS, HEIGHT_LANDMARKS, remap_heights
+from bodyatlas.body.measurements import (ARM_GIRTHS, ARM_SIDE, BREADTH_PLANES, FOREARM_LEVELS, LEG_GIRTHS,
+                                         LEG_MEASUREMENTS, LEG_SIDE, SLEEVE_POSTURE_ALLOWANCE_MM, definitions,
+                                         measure)
 from bodyatlas.body.model import quiet_warp
-from bodyatlas.body.names import MEASUREMENTS, OPTIONAL_MEASUREMENTS
+from bodyatlas.body.names import BREADTH_MEASUREMENTS, HEIGHT_MEASUREMENTS, MEASUREMENTS, OPTIONAL_MEASUREMENTS
 from bodyatlas.body.template import M_TO_MM, anny_model, load_template
 
 # Local changes the fit may use, in [-1, 1] (Anny's names).
@@ -102,6 +104,8 @@ class SynthesisResult:
     success: np.ndarray
     genders: list[str | None] = field(default_factory=list)
     bone_heads: np.ndarray | None = None  # (n, 104, 3) mm, the skeleton's joints (for GLB export)
+    # {height knot: (n,) mm} the vertical re-map moved each landmark by (person - fitted body; NaN: no knot)
+    height_shift: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def errors(self) -> dict[str, np.ndarray]:
@@ -175,10 +179,20 @@ class _SubsetModel:
     def __call__(self, phen, lc, columns=None):
         """(B, S, 3) mm rest vertices of the subset. phen (B, 6) in Anny's label order, lc (B, L) the
         local changes `self.local_changes[columns]` (all of them when `columns` is None)."""
-        w = self.phenotype_weights(phen)
+        return self.from_weights(self.phenotype_weights(phen), lc, columns)
+
+    def from_weights(self, w, lc, columns=None):
+        """(B, S, 3) as `__call__`, from the phenotype blendshape weights w (B, n_phen)."""
         pos, neg = (self.pos_shapes, self.neg_shapes) if columns is None else self._columns(tuple(columns))
         off = w @ self.phen_shapes + lc.clamp(min=0) @ pos + (-lc).clamp(min=0) @ neg
         return self.template[None] + off.reshape(-1, self.n_vertices, 3)
+
+    def vertices_at(self, index, w, lc, columns):
+        """(B, k, 3) the subset's vertices `index` (k,) only, from the weights w and local changes lc."""
+        pos, neg = self._columns(tuple(columns))
+        cols = (3 * index[:, None] + self.torch.arange(3)).ravel()
+        off = w @ self.phen_shapes[:, cols] + lc.clamp(min=0) @ pos[:, cols] + (-lc).clamp(min=0) @ neg[:, cols]
+        return self.template[index][None] + off.reshape(len(w), -1, 3)
 
     @functools.lru_cache(maxsize=8)
     def _columns(self, columns):
@@ -223,7 +237,7 @@ def _proxy_definition(legs: bool = False, arms: bool = False):
     bottom = d["body_vertices"][zb < zb.min() + 25]
     # the edges near each plane on the template (measurements.definitions): the body's plane moves
     # with its landmark (the neck and calf levels with their vertices) and stays among them
-    girths = ("chest_girth", "waist_girth", "hip_girth", "neck_girth") + (LEG_GIRTHS if legs else ()) + (
+    girths = ("chest_girth", "waist_girth", "hip_girth", "hip_breadth", "neck_girth") + (LEG_GIRTHS if legs else ()) + (
         ARM_GIRTHS if arms else ())
     girth_edges = {g: d["section_edges"][g] for g in girths}
     ids = set(top) | set(bottom) | set(lm.values()) | set(d["neck_levels"]) | (set(d["calf_levels"]) if legs else set())
@@ -295,7 +309,19 @@ def proxy_measure(torch, vs, names):
     neck_n = torch.where(neck_n[:, 2:3] < 0, -neck_n, neck_n)
     arm = None  # the forearm's (elbow, wrist, axis, in-plane x), computed once when an arm girth asks
     for name in names:
-        if name == "stature":
+        if name in HEIGHT_MEASUREMENTS:
+            out[name] = z[:, [lm[k] for k in HEIGHT_LANDMARKS[name]]].mean(1) - floor
+        elif name in BREADTH_MEASUREMENTS:
+            plane, axis = BREADTH_PLANES[name]
+            e = torch.as_tensor(p["girth_edges"][plane])
+            origin = {"chest_girth": 0.5 * (vs[:, lm["left_bust_point"]] + vs[:, lm["right_bust_point"]]),
+                      "waist_girth": vs[:, lm["omphalion"]], "hip_girth": vs[:, lm["buttock_point"]],
+                      "hip_breadth": vs[:, lm["right_trochanterion"]]}[plane]
+            pts2, valid = _section_points(torch, vs, e, origin, up.expand(len(vs), 3))
+            c = pts2[..., axis]
+            out[name] = (torch.where(valid, c, c.new_tensor(-1e9)).amax(1)
+                         - torch.where(valid, c, c.new_tensor(1e9)).amin(1))
+        elif name == "stature":
             out[name] = z[:, p["top"]].amax(1) - floor
         elif name == "inseam":
             out[name] = z[:, lm["crotch"]] - floor
@@ -421,7 +447,7 @@ def _phen_matrix(torch, raw_free, raw_gender, gender_fixed, labels):
 
 
 def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps: int = 14,
-               rounds: int = 1, refine_steps: int = 3, damping: float = 1e-2,
+               rounds: int | None = None, refine_steps: int = 3, damping: float = 1e-2,
                regularisation: float = 4.0, return_vertices: bool = True, batch_size: int = 250,
                progress=None) -> SynthesisResult:
     """Fit one Anny body per row of `targets` ({name: (n,) mm}); `genders` 'male' | 'female' | None.
@@ -434,6 +460,11 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     `wrist_girth`, `forearm_girth`, `foot_length` and `hand_length`; an optional
     target may be NaN for a body that has no such value (that body is fitted without it and
     its achieved value is still measured).
+
+    Landmark heights (`names.HEIGHT_MEASUREMENTS`) are fitted with the length controls and then,
+    those among `heights.HEIGHT_KNOTS`, placed exactly by the vertical re-map (`heights.remap_heights`);
+    the bodies returned and measured are the re-mapped ones. `rounds` defaults to 2 then (the
+    second round refits the other targets on the re-mapped body: c_m = tape(re-mapped) - proxy), else 1.
     """
     names = [m for m in MEASUREMENTS if m in targets]
     unknown = set(targets) - set(MEASUREMENTS)
@@ -452,6 +483,8 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     if not names:
         raise ValueError("synthesis needs at least one target measurement")
     tg = {m: tg[m] for m in names}
+    if rounds is None:
+        rounds = 2 if any(m in HEIGHT_KNOTS for m in names if m in HEIGHT_MEASUREMENTS) else 1
     parts = []
     for s in range(0, n, batch_size):
         sl = slice(s, min(n, s + batch_size))
@@ -467,6 +500,7 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
         success=np.concatenate([p.success for p in parts]),
         genders=list(genders),
         bone_heads=np.concatenate([p.bone_heads for p in parts]) if return_vertices else None,
+        height_shift={k: np.concatenate([p.height_shift[k] for p in parts]) for k in parts[0].height_shift},
     )
 
 
@@ -487,6 +521,9 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     import torch
 
     sub = _subset_model(*_limbs(names))
+    points = _point_model()
+    point_names = [m for m in names if m in POINT_MEASUREMENTS]
+    surface_names = [m for m in names if m not in POINT_MEASUREMENTS]
     local_changes = LOCAL_CHANGES + tuple(c for m in names for c in TARGET_LOCAL_CHANGES.get(m, ()))
     columns = [sub.local_changes.index(c) for c in local_changes]
     labels = list(sub.model.phenotype_labels)
@@ -515,11 +552,26 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         """Residuals (B, M + L), their Jacobian (B, M + L, P) and the cost per body."""
         th = th.detach().requires_grad_(True)
         phen, lc = params(th)
-        pm = proxy_measure(torch, sub(phen, lc, columns), names)
-        pred = torch.stack([pm[m] for m in names], 1)
-        rows = [torch.autograd.grad(pred[:, j].sum(), th, retain_graph=True)[0] for j in range(len(names))]
+        w = sub.phenotype_weights(phen)  # the same Anny weights drive both vertex subsets
+        # The Jacobian by the chain rule, in two steps: d measurement / d vertices on the detached vertices
+        # (each measurement's own small graph), then d vertices / d theta through the blendshapes of only the
+        # vertices that measurement touches (its section's edges, its landmarks: a few hundred, not thousands).
+        leaves = {"surface": sub.from_weights(w.detach(), lc.detach(), columns).requires_grad_(),
+                  "point": points.from_weights(w.detach(), lc.detach(), columns).requires_grad_()}
+        pm = proxy_measure(torch, leaves["surface"], surface_names) if surface_names else {}
+        if point_names:  # heights of single vertices, on their own few vertices
+            pm.update(point_measure(torch, leaves["point"], point_names))
+        pred = torch.stack([pm[m] for m in names], 1).detach()
+        rows = []
+        for m in names:
+            kind = "point" if m in POINT_MEASUREMENTS else "surface"
+            g = torch.autograd.grad(pm[m].sum(), leaves[kind], retain_graph=True)[0]
+            idx = torch.nonzero(g.abs().sum((0, 2))).ravel()
+            vi = (points if kind == "point" else sub).vertices_at(idx, w, lc, columns)
+            row = torch.autograd.grad(vi, th, g[:, idx], retain_graph=True, allow_unused=True)[0]
+            rows.append(torch.zeros_like(th) if row is None else row)
         jm = torch.stack(rows, 1) * sqrt_w[:, None]
-        rm = (pred.detach() + offset - target) * sqrt_w
+        rm = (pred + offset - target) * sqrt_w
         # prior on the local changes: sqrt(reg) * l_j, d l / d raw = 1 - l^2
         lcd = lc.detach()
         jr = torch.zeros(n, n_lc, th.shape[1], dtype=sub.dtype)
@@ -527,8 +579,11 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         if gated:  # a body without an optional target: no residual for it, its local change frozen
             jm, rm = jm * has[..., None] * free[:, None], rm * has
         r = torch.cat([rm, math.sqrt(reg) * lcd], 1)
-        return r, torch.cat([jm, jr], 1), (r ** 2).sum(1), pred.detach()
+        return r, torch.cat([jm, jr], 1), (r ** 2).sum(1), pred
 
+    knot_names = [k for k in HEIGHT_KNOTS if k in names]
+    remapped = any(k in HEIGHT_MEASUREMENTS for k in knot_names)  # stature and inseam alone: no re-map
+    shifts = {}
     mu = torch.full((n,), damping, dtype=sub.dtype)
     r, J, cost, pred = evaluate(theta)
     phen = lc = achieved = None
@@ -551,10 +606,14 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
             phen_t, lc_t = params(theta)
         phen, lc = phen_t.double().numpy(), lc_t.double().numpy()
         verts, heads = full_body(phen, lc, local_changes)
+        if remapped:
+            verts, heads, shifts = _remap(verts, heads, tg, knot_names)
         achieved = np.array([[mb[m] for m in names] for mb in (measure(vb, names=names) for vb in verts)])
         if rnd < rounds - 1:
-            # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy)
+            # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy); not for the
+            # re-map's knots, which the length controls keep fitting on the body before the re-map
             offset = torch.as_tensor(achieved, dtype=sub.dtype) - pred
+            offset[:, [names.index(k) for k in knot_names]] = 0.0
             r, J, cost, pred = evaluate(theta)
             mu = torch.full((n,), damping, dtype=sub.dtype)
     err = np.abs(achieved - tgm)
@@ -566,7 +625,66 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
                   for i in range(n)]
     return SynthesisResult(vertices=verts if return_vertices else None, params=params_out, target=tg,
                            achieved={m: achieved[:, j] for j, m in enumerate(names)}, success=success,
-                           genders=genders, bone_heads=heads if return_vertices else None)
+                           genders=genders, bone_heads=heads if return_vertices else None,
+                           height_shift=shifts if remapped else {})
+
+
+def _remap(verts, heads, tg, knot_names):
+    """The bodies re-mapped vertically onto the rows' knot heights (`heights.remap_heights`), float32 as
+    Anny's, and {knot: (n,) person - body before the re-map (NaN where the knot was not used)}."""
+    out_v, out_h = np.empty_like(verts), np.empty_like(heads)
+    shifts = {k: np.full(len(verts), np.nan) for k in knot_names}
+    for i in range(len(verts)):
+        person = {k: float(tg[k][i]) for k in knot_names}
+        v, h, (zk, hk, used) = remap_heights(verts[i], person, heads[i])
+        out_v[i], out_h[i] = v, h
+        for k, z0, h0 in zip(used, zk[1:], hk[1:]):
+            shifts[k][i] = h0 - z0
+    return out_v, out_h, shifts
+
+
+# Measurements that are heights of single vertices above the sole: fitted on `_point_model`'s few vertices.
+POINT_MEASUREMENTS = ("stature", "inseam") + HEIGHT_MEASUREMENTS
+
+
+@functools.lru_cache(maxsize=1)
+def _point_definition():
+    """The vertices `point_measure` needs (the top and bottom of the body, the height landmarks) and their
+    indices in that subset."""
+    from bodyatlas.body.template import load_template
+
+    d = definitions()
+    lm = d["landmarks"]
+    zb = load_template().vertices[d["body_vertices"], 2]
+    top = d["body_vertices"][zb > zb.max() - 40]
+    bottom = d["body_vertices"][zb < zb.min() + 25]
+    marks = sorted({"crotch"} | {k for ks in HEIGHT_LANDMARKS.values() for k in ks})
+    ids = np.array(sorted(set(top) | set(bottom) | {lm[k] for k in marks}))
+    pos = {int(i): j for j, i in enumerate(ids)}
+    return {"ids": ids, "top": np.array([pos[i] for i in top]), "bottom": np.array([pos[i] for i in bottom]),
+            "landmarks": {k: pos[lm[k]] for k in marks}}
+
+
+def point_measure(torch, vs, names):
+    """Heights (B,) above the sole of `POINT_MEASUREMENTS` on `_point_model`'s vertices vs (B, S, 3), as `measure`."""
+    p = _point_definition()
+    z = vs[..., 2]
+    floor = z[:, p["bottom"]].amin(1)
+    out = {}
+    for name in names:
+        if name == "stature":
+            out[name] = z[:, p["top"]].amax(1) - floor
+        elif name == "inseam":
+            out[name] = z[:, p["landmarks"]["crotch"]] - floor
+        else:
+            out[name] = z[:, [p["landmarks"][k] for k in HEIGHT_LANDMARKS[name]]].mean(1) - floor
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def _point_model() -> _SubsetModel:
+    quiet_warp()
+    return _SubsetModel(_point_definition()["ids"], ALL_LOCAL_CHANGES)
 
 
 def _limbs(names) -> tuple[bool, bool]:

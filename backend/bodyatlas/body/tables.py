@@ -159,7 +159,7 @@ def read_population_table(source, unit: str | None = None, max_rows: int | None 
             for m, c in source_col.items():
                 i = cols[c]
                 if i >= len(row) or not row[i].strip():
-                    if m in OPTIONAL_MEASUREMENTS:  # optional: the body is synthesised without it
+                    if m not in CANONICAL_MEASUREMENTS:  # optional: the body is synthesised without it
                         parsed[m] = math.nan
                         continue
                     raise ValueError(f"{m} is missing")

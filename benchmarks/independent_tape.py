@@ -1,0 +1,132 @@
+"""A second, deliberately simple tape measure, sharing no code with `bodyatlas.body.measurements`
+or the synthesis proxies (it imports nothing from bodyatlas): the check that a synthesised body
+is the person where ANSUR II measured them, not only where the optimiser looked.
+
+Only the mesh (vertices in mm, Z up, faces) and a height are used:
+
+* ``trunk_girth(v, f, h)``: cut the mesh by the horizontal plane z = h (trimesh's plane section),
+  join the section's segments into connected pieces, keep the piece that straddles the body's
+  midline x = 0 (the trunk; the A-pose arms and hands are pieces off the midline), and return
+  the perimeter of its convex hull (a tape bridges hollows). ANSUR II's chest, waist and buttock
+  circumferences are horizontal tapes at the bust point, the omphalion and the buttock point, whose
+  heights the row gives (chestheight, waistheightomphalion, buttockheight).
+* ``trunk_extent(v, f, h)``: the same piece's breadth (x extent) and depth (y extent), a caliper.
+* heights, each by a rule of its own, read off plane sections every `STEP_MM`:
+  - stature: top vertex minus bottom vertex;
+  - crotch height: the lowest plane at which one piece straddles the midline (the legs join);
+  - buttock height: the plane, between the crotch and 300 mm above it, whose trunk piece reaches
+    farthest back (the buttock's greatest posterior protrusion; +Y is the back);
+  - chest height: the plane, between 66 % and 80 % of stature, whose trunk piece reaches farthest
+    forward (the bust points);
+  - omphalion height: the navel is a dimple in the front midline; on the sagittal section x = 0
+    the front profile y(z) between 52 % and 66 % of stature, the height where it lies deepest
+    (largest y) below the straight line between the profile 30 mm above and 30 mm below.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull
+
+STEP_MM = 2.0
+
+
+def _mesh(vertices, faces) -> trimesh.Trimesh:
+    return trimesh.Trimesh(np.asarray(vertices, dtype=float), np.asarray(faces), process=False)
+
+
+def section_pieces(mesh: trimesh.Trimesh, height: float) -> list[np.ndarray]:
+    """The horizontal section z = height as a list of (k, 2) point sets, one per connected piece."""
+    seg = trimesh.intersections.mesh_plane(mesh, plane_normal=[0, 0, 1], plane_origin=[0, 0, height])
+    if len(seg) == 0:
+        return []
+    pts = seg.reshape(-1, 3)[:, :2]
+    # ends of neighbouring segments coincide (the same mesh edge): join them by rounded position
+    _, key = np.unique(np.round(pts, 4), axis=0, return_inverse=True)
+    key = key.ravel()
+    a, b = key[0::2], key[1::2]
+    n = key.max() + 1
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+    lab = label[key[0::2]]
+    return [pts[np.repeat(lab == k, 2)] for k in np.unique(lab)]
+
+
+def trunk_piece(mesh: trimesh.Trimesh, height: float) -> np.ndarray | None:
+    """(k, 2) points of the section's piece straddling x = 0 (the largest such), or None."""
+    pieces = [p for p in section_pieces(mesh, height) if p[:, 0].min() < 0 < p[:, 0].max()]
+    if not pieces:
+        return None
+    return max(pieces, key=lambda p: np.ptp(p[:, 0]) * np.ptp(p[:, 1]))
+
+
+def hull_perimeter(points: np.ndarray) -> float:
+    ring = points[ConvexHull(points).vertices]
+    return float(np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1).sum())
+
+
+def trunk_girth(vertices, faces, height: float, mesh=None) -> float:
+    """Horizontal tape around the trunk at `height` (mm above the lowest vertex)."""
+    m = mesh or _mesh(vertices, faces)
+    piece = trunk_piece(m, m.vertices[:, 2].min() + height)
+    if piece is None:
+        raise ValueError(f"the plane {height:.0f} mm above the sole cuts no trunk")
+    return hull_perimeter(piece)
+
+
+def trunk_extent(vertices, faces, height: float, mesh=None) -> tuple[float, float]:
+    """(breadth, depth) of the trunk's section at `height` (mm above the lowest vertex)."""
+    m = mesh or _mesh(vertices, faces)
+    piece = trunk_piece(m, m.vertices[:, 2].min() + height)
+    if piece is None:
+        raise ValueError(f"the plane {height:.0f} mm above the sole cuts no trunk")
+    return float(np.ptp(piece[:, 0])), float(np.ptp(piece[:, 1]))
+
+
+def heights(vertices, faces) -> dict[str, float]:
+    """{stature, crotchheight, buttockheight, chestheight, waistheightomphalion} in mm, by the rules above."""
+    m = _mesh(vertices, faces)
+    z = m.vertices[:, 2]
+    floor, top = z.min(), z.max()
+    stature = top - floor
+    out = {"stature": float(stature)}
+    crotch = None
+    for h in np.arange(0.35 * stature, 0.6 * stature, STEP_MM):
+        if trunk_piece(m, floor + h) is not None:
+            crotch = h
+            break
+    if crotch is None:
+        raise ValueError("no plane between 35 % and 60 % of stature joins the legs: not a standing body")
+    out["crotchheight"] = float(crotch)
+    hs = np.arange(crotch + STEP_MM, crotch + 300.0, STEP_MM)
+    back = [trunk_piece(m, floor + h)[:, 1].max() for h in hs]
+    out["buttockheight"] = float(hs[int(np.argmax(back))])
+    hs = np.arange(0.66 * stature, 0.80 * stature, STEP_MM)
+    front = [trunk_piece(m, floor + h)[:, 1].min() for h in hs]
+    out["chestheight"] = float(hs[int(np.argmin(front))])
+    out["waistheightomphalion"] = navel_height(m, floor, stature)
+    return out
+
+
+def navel_height(mesh: trimesh.Trimesh, floor: float, stature: float) -> float:
+    """Height of the deepest dimple of the front midline profile between 52 % and 66 % of stature."""
+    seg = trimesh.intersections.mesh_plane(mesh, plane_normal=[1, 0, 0], plane_origin=[0, 0, 0]).reshape(-1, 3)
+    lo, hi = floor + 0.45 * stature, floor + 0.73 * stature
+    p = seg[(seg[:, 2] > lo) & (seg[:, 2] < hi) & (seg[:, 1] < 0)]  # the front (-Y) half
+    grid = np.arange(lo, hi, 1.0)
+    # the front profile: the most anterior midline point in each 1 mm band
+    band = np.digitize(p[:, 2], grid)
+    prof = np.full(len(grid), np.nan)
+    for k in np.unique(band):
+        if 0 < k < len(grid):
+            prof[k] = p[band == k, 1].min()
+    ok = np.isfinite(prof)
+    prof = np.interp(grid, grid[ok], prof[ok])
+    w = 30
+    chord = 0.5 * (prof[: -2 * w] + prof[2 * w:])
+    depth = prof[w:-w] - chord  # > 0: behind the chord, a dimple
+    zc = grid[w:-w]
+    sel = (zc > floor + 0.52 * stature) & (zc < floor + 0.66 * stature)
+    return float(zc[sel][int(np.argmax(depth[sel]))] - floor)
