@@ -17,10 +17,10 @@ Only the mesh (vertices in mm, Z up, faces) and a height are used:
   - buttock height: the plane, between the crotch and 300 mm above it, whose trunk piece reaches
     farthest back (the buttock's greatest posterior protrusion; +Y is the back);
   - chest height: the plane, between 66 % and 80 % of stature, whose trunk piece reaches farthest
-    forward (the bust points);
+    forward 30-160 mm either side of the midline (the bust points);
   - omphalion height: the navel is a dimple in the front midline; on the sagittal section x = 0
     the front profile y(z) between 52 % and 66 % of stature, the height where it lies deepest
-    (largest y) below the straight line between the profile 30 mm above and 30 mm below.
+    (largest y) behind the straight line between the profile 12 mm above and 12 mm below.
 """
 
 from __future__ import annotations
@@ -104,7 +104,11 @@ def heights(vertices, faces) -> dict[str, float]:
     back = [trunk_piece(m, floor + h)[:, 1].max() for h in hs]
     out["buttockheight"] = float(hs[int(np.argmax(back))])
     hs = np.arange(0.66 * stature, 0.80 * stature, STEP_MM)
-    front = [trunk_piece(m, floor + h)[:, 1].min() for h in hs]
+    front = []
+    for h in hs:  # the breasts: the piece's points 30-160 mm either side of the midline
+        p = trunk_piece(m, floor + h)
+        side = p[(np.abs(p[:, 0]) > 30) & (np.abs(p[:, 0]) < 160)]
+        front.append(side[:, 1].min() if len(side) else np.inf)
     out["chestheight"] = float(hs[int(np.argmin(front))])
     out["waistheightomphalion"] = navel_height(m, floor, stature)
     return out
@@ -124,7 +128,7 @@ def navel_height(mesh: trimesh.Trimesh, floor: float, stature: float) -> float:
             prof[k] = p[band == k, 1].min()
     ok = np.isfinite(prof)
     prof = np.interp(grid, grid[ok], prof[ok])
-    w = 30
+    w = 12  # the navel is a small dimple: a wider chord finds the belly's lower fold instead
     chord = 0.5 * (prof[: -2 * w] + prof[2 * w:])
     depth = prof[w:-w] - chord  # > 0: behind the chord, a dimple
     zc = grid[w:-w]

@@ -85,6 +85,10 @@ FREE_PHENOTYPES = ("age", "muscle", "weight", "height", "proportions")
 # Bounds of the free phenotypes: adults (Anny's age 2/3 is a young adult, 1 is old).
 PHENOTYPE_BOUNDS = {"gender": (0.0, 1.0), "age": (0.6, 0.95), "muscle": (0.0, 1.0), "weight": (0.0, 1.0),
                     "height": (0.0, 1.0), "proportions": (0.0, 1.0)}
+# Weak prior on the free phenotypes, residual k (p - middle of its bounds) in mm-equivalents per unit: a
+# phenotype at a bound costs what a k / 2 mm miss does. Without it a fit missing some measurements (a
+# table without girths, the cross-validation) drives phenotypes to their bounds (chests 100-280 mm small).
+PHENOTYPE_PRIOR = 0.0
 GENDER_VALUE = {"male": 0.0, "female": 1.0}  # Anny's gender anchors are ("male", "female")
 
 # Success tolerances (mm): the issue's acceptance figures; the other measurements (thigh and calf too) get 15 mm.
@@ -448,7 +452,8 @@ def _phen_matrix(torch, raw_free, raw_gender, gender_fixed, labels):
 
 def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps: int = 14,
                rounds: int | None = None, refine_steps: int = 3, damping: float = 1e-2,
-               regularisation: float = 4.0, return_vertices: bool = True, batch_size: int = 250,
+               regularisation: float = 4.0, phenotype_prior: float = PHENOTYPE_PRIOR, return_vertices: bool = True,
+               batch_size: int = 250,
                progress=None) -> SynthesisResult:
     """Fit one Anny body per row of `targets` ({name: (n,) mm}); `genders` 'male' | 'female' | None.
 
@@ -489,7 +494,8 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     for s in range(0, n, batch_size):
         sl = slice(s, min(n, s + batch_size))
         parts.append(_synthesize_batch({m: a[sl] for m, a in tg.items()}, list(genders[sl]), names, steps,
-                                       rounds, refine_steps, damping, regularisation, return_vertices))
+                                       rounds, refine_steps, damping, regularisation, phenotype_prior,
+                                       return_vertices))
         if progress is not None:
             progress(sl.stop - sl.start)
     return SynthesisResult(
@@ -511,7 +517,7 @@ def synthesize_one(target: dict[str, float], gender: str | None = None, **kwargs
             "achieved": {k: float(v[0]) for k, v in res.achieved.items()}, "success": bool(res.success[0])}
 
 
-def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, return_vertices):
+def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, phen_prior, return_vertices):
     """Levenberg-Marquardt on all bodies at once: each body's (M x P) Jacobian by M backward passes.
 
     The optional targets' local changes are parameters only when a batch has such targets; a
@@ -543,6 +549,10 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     offset = torch.zeros(n, len(names), dtype=sub.dtype)
     tol = np.array([TOLERANCE_MM.get(m, DEFAULT_TOLERANCE_MM) for m in names])
     eye = torch.eye(theta.shape[1], dtype=sub.dtype)
+
+    lo_free = torch.tensor([PHENOTYPE_BOUNDS[k][0] for k in FREE_PHENOTYPES], dtype=sub.dtype)
+    span = torch.tensor([PHENOTYPE_BOUNDS[k][1] - PHENOTYPE_BOUNDS[k][0] for k in FREE_PHENOTYPES], dtype=sub.dtype)
+    mid_free = lo_free + 0.5 * span
 
     def params(th):
         phen = _phen_matrix(torch, th[:, :n_free], th[:, n_free], gfix, labels)
@@ -579,6 +589,12 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         if gated:  # a body without an optional target: no residual for it, its local change frozen
             jm, rm = jm * has[..., None] * free[:, None], rm * has
         r = torch.cat([rm, math.sqrt(reg) * lcd], 1)
+        if phen_prior:  # a weak pull of the free phenotypes towards their middle: k (p - mid), per unit
+            s_free = torch.sigmoid(th.detach()[:, :n_free])
+            jp = torch.zeros(n, n_free, th.shape[1], dtype=sub.dtype)
+            jp[:, torch.arange(n_free), torch.arange(n_free)] = phen_prior * span * s_free * (1 - s_free)
+            r = torch.cat([r, phen_prior * (lo_free + span * s_free - mid_free)], 1)
+            return r, torch.cat([jm, jr, jp], 1), (r ** 2).sum(1), pred
         return r, torch.cat([jm, jr], 1), (r ** 2).sum(1), pred
 
     knot_names = [k for k in HEIGHT_KNOTS if k in names]

@@ -1,0 +1,288 @@
+"""ANSUR II fidelity of synthesised bodies, on rows held back from all tuning, checked by an independent tape.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/synth_fidelity.py [--per-gender 150] [--cv-per-gender 60]
+        [--mass-per-gender 60] [--threads 1] [--write-report]
+
+Rows: per gender, a fixed 20 % of the ANSUR II training split (`held_back`, seed 18) drawn from
+the rows no development run or test looked at (`EXPLORED`); nothing was tuned on them. From it
+`--per-gender` rows are synthesised with every target the table has (`names.MEASUREMENTS`: the ten,
+the limb girths and lengths, the landmark heights).
+
+Figures, men and women apart:
+
+1. per ANSUR II measurement the mesh defines (`names.MEASURABLE`: targets and the measured-only
+   heights, breadths and depths), |measured on the body - ANSUR| in mm: median, 90th percentile,
+   share within 10 and 15 mm; the targets are measured by `measure`, as the product does;
+2. the independent tape (`benchmarks/independent_tape.py`, no bodyatlas code): the trunk girths
+   at the heights the row gives (chest at chestheight, waist at waistheightomphalion, buttock at
+   buttockheight), the trunk's breadths and depths there, and heights found by its own rules;
+   and how far it is from `measure` on the same body;
+3. the ten canonical measurements' within-tolerance share (synthesis.TOLERANCE_MM);
+4. weight, never a target: the body's mass (`inertia.body_inertia`, Dempster's densities) against
+   `weightkg`, MAPE and bias, on the first `--mass-per-gender` bodies;
+5. cross-validation: bodies fitted with a group of measurements withheld (`CV_GROUPS`), the
+   withheld ones measured on the body (trunk girths by the independent tape at ANSUR's heights);
+6. speed: wall and CPU time per body, with the load average.
+
+`--write-report` replaces the section between the markers in reports/synthesis.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+ANSUR = REPO.parent / "shared" / "data" / "ansur2"
+REPORT = REPO / "reports" / "synthesis.md"
+BEGIN, END = "<!-- synth_fidelity:begin -->", "<!-- synth_fidelity:end -->"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import independent_tape as tape  # noqa: E402
+
+HOLD_BACK_FRACTION = 0.2
+HOLD_BACK_SEED = 18
+# (rng seed, rows per gender) of the random draws development runs and the tests used, plus the first 40
+# rows of each file: excluded before the held-back rows are drawn
+EXPLORED_DRAWS = ((5, 20), (7, 14), (11, 6), (2, 40))
+EXPLORED_FIRST = 40
+TRUNK = {"chest": ("chest_height", "chest_girth"), "waist": ("waist_height", "waist_girth"),
+         "buttock": ("buttock_height", "hip_girth")}
+TAPE_HEIGHTS = {"stature": "stature", "crotchheight": "inseam", "buttockheight": "buttock_height",
+                "chestheight": "chest_height", "waistheightomphalion": "waist_height"}
+# Cross-validation: each of these is withheld alone (the body fitted to every other target), and the
+# ten-only fit (every non-canonical measurement withheld at once, what a table of the ten gives)
+CV_SINGLE = ("chest_girth", "waist_girth", "hip_girth", "neck_girth", "thigh_girth", "shoulder_breadth",
+             "knee_height", "buttock_height", "waist_height", "chest_height", "cervicale_height")
+TEN_ONLY = "the ten canonical only"
+
+
+def held_back(n_rows: int) -> np.ndarray:
+    """Sorted row indices of the held-back 20 % of a training file of `n_rows` rows (never tuned on)."""
+    explored = set(range(EXPLORED_FIRST))
+    for seed, k in EXPLORED_DRAWS:
+        explored |= set(np.random.default_rng(seed).choice(n_rows, k, replace=False).tolist())
+    free = np.array(sorted(set(range(n_rows)) - explored))
+    k = int(round(HOLD_BACK_FRACTION * n_rows))
+    return np.sort(np.random.default_rng(HOLD_BACK_SEED).choice(free, k, replace=False))
+
+
+def stats(err: np.ndarray) -> dict:
+    a = np.abs(err[np.isfinite(err)])
+    return {"n": int(len(a)), "median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
+            "within10": float(np.mean(a <= 10)), "within15": float(np.mean(a <= 15)),
+            "bias": float(np.mean(err[np.isfinite(err)]))}
+
+
+def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
+    """Independent tape on each body: {quantity: (n,) value}."""
+    out = {f"{k}_girth": [] for k in TRUNK}
+    out.update({f"{k}_{w}": [] for k in TRUNK for w in ("breadth", "depth")})
+    out.update({f"height_{k}": [] for k in TAPE_HEIGHTS})
+    for j, i in enumerate(idx):
+        v = vertices[j]
+        mesh = tape._mesh(v, faces)
+        for k, (h, _) in TRUNK.items():
+            out[f"{k}_girth"].append(tape.trunk_girth(v, faces, table.values[h][i], mesh=mesh))
+            b, d = tape.trunk_extent(v, faces, table.values[h][i], mesh=mesh)
+            out[f"{k}_breadth"].append(b)
+            out[f"{k}_depth"].append(d)
+        for k, x in tape.heights(v, faces).items():
+            out[f"height_{k}"].append(x)
+    return {k: np.asarray(x) for k, x in out.items()}
+
+
+def run_gender(g: str, args) -> dict:
+    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASURABLE, MEASUREMENTS
+    from bodyatlas.body.synthesis import TOLERANCE_MM, synthesize
+    from bodyatlas.body.tables import read_population_table
+    from bodyatlas.body.template import load_template
+
+    faces = load_template().faces
+    table = read_population_table(ANSUR / f"ANSUR_II_{g.upper()}_train.csv", measurements=MEASURABLE)
+    pool = held_back(len(table))
+    idx = pool[: args.per_gender]
+    names = [m for m in MEASUREMENTS if m in table.values]
+    targets = {m: table.values[m][idx] for m in names}
+    genders = [table.genders[i] for i in idx]
+    w0, c0, l0 = time.time(), time.process_time(), os.getloadavg()[0]
+    res = synthesize(targets, genders)
+    wall, cpu = time.time() - w0, time.process_time() - c0
+    out = {"n": len(idx), "held_back_rows": len(pool), "wall_s": wall, "cpu_s": cpu,
+           "load": [l0, os.getloadavg()[0]], "measurements": {}, "tape": {}, "cv": {}}
+    measured = [measure(v, names=MEASURABLE) for v in res.vertices]
+    for m in MEASURABLE:
+        ours = np.array([r[m] for r in measured])
+        out["measurements"][m] = {**stats(ours - table.values[m][idx]), "target": m in names}
+    ten = np.all([np.abs(res.achieved[m] - targets[m]) <= TOLERANCE_MM.get(m, 15.0) for m in CANONICAL_MEASUREMENTS],
+                 axis=0)
+    out["ten_within"] = float(ten.mean())
+    out["ten_each"] = {m: float(np.mean(np.abs(res.achieved[m] - targets[m]) <= TOLERANCE_MM.get(m, 15.0)))
+                       for m in CANONICAL_MEASUREMENTS}
+    out["shift"] = {k: stats(v) for k, v in res.height_shift.items()}
+    # the independent tape
+    ind = independent(res.vertices, faces, table, idx)
+    for k, (h, gname) in TRUNK.items():
+        out["tape"][f"{k}_girth at {h}"] = {**stats(ind[f"{k}_girth"] - table.values[gname][idx]),
+                                            "vs_measure": stats(ind[f"{k}_girth"] - res.achieved[gname])}
+    for k, col in (("chest_breadth", "chest_breadth"), ("chest_depth", "chest_depth"),
+                   ("waist_breadth", "waist_breadth"), ("waist_depth", "waist_depth"),
+                   ("buttock_depth", "buttock_depth")):
+        out["tape"][f"{k} at ANSUR's height"] = stats(ind[k] - table.values[col][idx])
+    for k, m in TAPE_HEIGHTS.items():
+        out["tape"][f"height {k}"] = {**stats(ind[f"height_{k}"] - table.values[m][idx]),
+                                      "vs_measure": stats(ind[f"height_{k}"] - res.achieved[m])}
+    # mass against weightkg (never a target)
+    k = min(args.mass_per_gender, len(idx))
+    t0 = time.time()
+    mass = np.array([body_inertia(res.vertices[j])["mass_kg"] for j in range(k)])
+    weight = table.extra["weight_kg"][idx[:k]]
+    ape = (mass - weight) / weight * 100
+    out["mass"] = {"n": k, "mape": float(np.mean(np.abs(ape))), "bias": float(np.mean(ape)),
+                   "p90": float(np.percentile(np.abs(ape), 90)), "s_per_body": (time.time() - t0) / max(k, 1)}
+    # cross-validation: withhold a group, predict it
+    cv_idx = idx[: args.cv_per_gender]
+    groups = {m: (m,) for m in CV_SINGLE}
+    groups[TEN_ONLY] = tuple(m for m in names if m not in CANONICAL_MEASUREMENTS)
+    for group, held in groups.items():
+        fit = synthesize({m: table.values[m][cv_idx] for m in names if m not in held}, genders[: len(cv_idx)])
+        rows = {}
+        for m in held:
+            if m in TRUNK_GIRTH_AT:  # a trunk girth: the independent tape at the row's ANSUR height
+                h = TRUNK_GIRTH_AT[m]
+                ours = np.array([tape.trunk_girth(v, faces, table.values[h][i]) for v, i in zip(fit.vertices, cv_idx)])
+            else:
+                ours = np.array([measure(v, names=[m])[m] for v in fit.vertices])
+            rows[m] = stats(ours - table.values[m][cv_idx])
+        out["cv"][group] = rows
+    return out
+
+
+TRUNK_GIRTH_AT = {g: h for h, g in TRUNK.values()}
+
+
+def fmt_pct(x):
+    return f"{100 * x:.0f} %"
+
+
+def render(res: dict, meta: dict) -> list[str]:
+    from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASURABLE, ANSUR_COLUMNS
+
+    G = ("male", "female")
+    L = [BEGIN, "", "## ANSUR II fidelity on held-back rows (issue 18)", "",
+         f"Regenerated by `{meta['command']}` (commit {meta['commit']}, {meta['cores']} cores, load average "
+         f"{meta['load_start']:.1f} at the start, {meta['load_end']:.1f} at the end, other sessions running). "
+         f"Rows: per gender the first {res['male']['n']} men / {res['female']['n']} women of a fixed 20 % of the "
+         f"ANSUR II training split ({res['male']['held_back_rows']} men, {res['female']['held_back_rows']} women; "
+         "seed 18, drawn from rows no development run or test had looked at); nothing was tuned on them. "
+         "Every target the table has (`names.MEASUREMENTS`: the ten, the limb girths and lengths, the eight "
+         "landmark heights) is fitted; weight is never a target.", "",
+         "### Every measurement the mesh defines", "",
+         "|measured on the body - ANSUR| in mm (`measure`, as the product measures); T = a target, "
+         "R = measured only (never fitted).", "",
+         "| measurement | ANSUR II column | | men median | p90 | ≤ 10 mm | ≤ 15 mm | bias | women median | p90 | ≤ 10 mm | ≤ 15 mm | bias |",
+         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for m in MEASURABLE:
+        cells = []
+        for g in G:
+            s = res[g]["measurements"][m]
+            cells += [f"{s['median']:.1f}", f"{s['p90']:.1f}", fmt_pct(s["within10"]), fmt_pct(s["within15"]),
+                      f"{s['bias']:+.1f}"]
+        L.append(f"| {m} | {ANSUR_COLUMNS[m]} | {'T' if res['male']['measurements'][m]['target'] else 'R'} | "
+                 + " | ".join(cells) + " |")
+    L += ["", "### The independent tape (benchmarks/independent_tape.py: trimesh's plane section, the piece "
+          "straddling the midline, its convex hull; no bodyatlas code)", "",
+          "Trunk girths at the height the row gives, against ANSUR's circumference, and against `measure` on "
+          "the same body (vs measure); heights by the tape's own rules.", "",
+          "| quantity | men median | p90 | ≤ 15 mm | bias | vs measure (median / p90) | women median | p90 | ≤ 15 mm | bias | vs measure (median / p90) |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for q in res["male"]["tape"]:
+        cells = []
+        for g in G:
+            s = res[g]["tape"][q]
+            vm = s.get("vs_measure")
+            cells += [f"{s['median']:.1f}", f"{s['p90']:.1f}", fmt_pct(s["within15"]), f"{s['bias']:+.1f}",
+                      f"{vm['median']:.1f} / {vm['p90']:.1f}" if vm else "-"]
+        L.append(f"| {q} | " + " | ".join(cells) + " |")
+    L += ["", "### The ten canonical measurements, mass, the re-map", "",
+          "| | men | women |", "| --- | --- | --- |",
+          "| all ten within tolerance (per body) | " + " | ".join(fmt_pct(res[g]["ten_within"]) for g in G) + " |"]
+    for m in CANONICAL_MEASUREMENTS:
+        L.append(f"| {m} within tolerance | " + " | ".join(fmt_pct(res[g]["ten_each"][m]) for g in G) + " |")
+    L.append("| mass vs weightkg: MAPE (bias), n | " + " | ".join(
+        f"{res[g]['mass']['mape']:.2f} % ({res[g]['mass']['bias']:+.2f} %), {res[g]['mass']['n']}" for g in G) + " |")
+    L.append("| synthesis time per body, wall (CPU), 1 thread | " + " | ".join(
+        f"{res[g]['wall_s'] / res[g]['n']:.2f} s ({res[g]['cpu_s'] / res[g]['n']:.2f} s)" for g in G) + " |")
+    for k in res["male"]["shift"]:
+        L.append(f"| re-map shift at {k}: median / p90 mm, knot used | " + " | ".join(
+            f"{res[g]['shift'][k]['median']:.1f} / {res[g]['shift'][k]['p90']:.1f}, "
+            f"{res[g]['shift'][k]['n'] / res[g]['n']:.0%}" for g in G) + " |")
+    L += ["", f"### Cross-validation: measurements withheld from the fit ({res['male']['cv_n']} men, "
+          f"{res['female']['cv_n']} women of the same rows)", "",
+          "Each measurement of the first rows is left out of the targets alone, the body fitted to the rest, and "
+          "the left-out one measured on it (trunk girths by the independent tape at ANSUR's heights); the last "
+          "rows fit the ten canonical measurements only and measure all the others (what a table of the ten "
+          "gives a designer).", "",
+          "| withheld | measurement | men median | p90 | ≤ 10 mm | ≤ 15 mm | bias | women median | p90 | ≤ 10 mm | ≤ 15 mm | bias |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for group, rows in res["male"]["cv"].items():
+        for m in rows:
+            group_label = "alone" if group != TEN_ONLY else TEN_ONLY
+            cells = []
+            for g in G:
+                s = res[g]["cv"][group][m]
+                cells += [f"{s['median']:.1f}", f"{s['p90']:.1f}", fmt_pct(s["within10"]), fmt_pct(s["within15"]),
+                          f"{s['bias']:+.1f}"]
+            L.append(f"| {group_label} | {m} | " + " | ".join(cells) + " |")
+    L += ["", END]
+    return L
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--per-gender", type=int, default=150)
+    ap.add_argument("--cv-per-gender", type=int, default=60)
+    ap.add_argument("--mass-per-gender", type=int, default=60)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--write-report", action="store_true")
+    args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(args.threads)
+    load_start = os.getloadavg()[0]
+    res = {}
+    for g in ("male", "female"):
+        res[g] = run_gender(g, args)
+        res[g]["cv_n"] = min(args.cv_per_gender, res[g]["n"])
+        print(f"{g}: {res[g]['n']} bodies in {res[g]['wall_s']:.0f} s, ten within {res[g]['ten_within']:.1%}, "
+              f"mass MAPE {res[g]['mass']['mape']:.2f} %", flush=True)
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    meta = {"command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/synth_fidelity.py " + " ".join(sys.argv[1:]),
+            "commit": commit, "cores": os.cpu_count(), "load_start": load_start, "load_end": os.getloadavg()[0]}
+    lines = render(res, meta)
+    print("\n".join(lines))
+    if args.json:
+        args.json.write_text(json.dumps({"meta": meta, "results": res}, indent=1))
+    if args.write_report:
+        text = REPORT.read_text()
+        if BEGIN in text:
+            text = text[: text.index(BEGIN)] + "\n".join(lines) + text[text.index(END) + len(END):]
+        else:
+            text = text.rstrip() + "\n\n" + "\n".join(lines) + "\n"
+        REPORT.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
