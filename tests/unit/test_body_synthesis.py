@@ -306,8 +306,7 @@ def test_limb_proxies_agree_with_the_tape_measure():
 
 @pytest.fixture(scope="module")
 def limb_sample(ansur_dir):
-    targets, genders = _ansur_rows(ansur_dir, 6, 11)
-    assert set(LIMBS) <= set(targets)
+    targets, genders = _ansur_rows(ansur_dir, 6, 11, CANONICAL_MEASUREMENTS + LIMBS)  # the heights: test_body_heights
     return targets, genders
 
 

@@ -19,7 +19,8 @@ at the last slope. Properties that make it honest:
   [1 / MAX_STRETCH, MAX_STRETCH]; a knot that would need more is left out, see `knot_heights`);
 * the arms are not stretched: an arm vertex (skin weight on an arm bone, `a_v`) moves by the
   shoulder's displacement, d_v = (1 - a_v) (f(z_v) - z_v) + a_v (f(z_s) - z_s), z_s the
-  acromion's height, so arm lengths and girths are unchanged and the arm follows the shoulder.
+  acromion's height, so arm lengths and girths are unchanged and the arm follows the shoulder (the
+  axilla, on the arm's side of the arm-trunk seam, so lands within a few mm of its knot, not on it).
 
 The volume changes with the vertical scale (mass is reported against `weightkg`, never fitted).
 """
