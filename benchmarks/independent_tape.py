@@ -6,8 +6,9 @@ Only the mesh (vertices in mm, Z up, faces) and a height are used:
 
 * ``trunk_girth(v, f, h)``: cut the mesh by the horizontal plane z = h (trimesh's plane section),
   join the section's segments into connected pieces, keep the piece that straddles the body's
-  midline x = 0 (the trunk; the A-pose arms and hands are pieces off the midline), and return
-  the perimeter of its convex hull (a tape bridges hollows). ANSUR II's chest, waist and buttock
+  midline x = 0 (the trunk; the A-pose arms and hands are pieces off the midline; below the crotch,
+  where some men's buttock height lies, the two legs' pieces nearest the midline), and return the
+  perimeter of its convex hull (a tape bridges hollows). ANSUR II's chest, waist and buttock
   circumferences are horizontal tapes at the bust point, the omphalion and the buttock point, whose
   heights the row gives (chestheight, waistheightomphalion, buttockheight).
 * ``trunk_extent(v, f, h)``: the same piece's breadth (x extent) and depth (y extent), a caliper.
@@ -54,12 +55,21 @@ def section_pieces(mesh: trimesh.Trimesh, height: float) -> list[np.ndarray]:
     return [pts[np.repeat(lab == k, 2)] for k in np.unique(lab)]
 
 
-def trunk_piece(mesh: trimesh.Trimesh, height: float) -> np.ndarray | None:
-    """(k, 2) points of the section's piece straddling x = 0 (the largest such), or None."""
-    pieces = [p for p in section_pieces(mesh, height) if p[:, 0].min() < 0 < p[:, 0].max()]
-    if not pieces:
+def trunk_piece(mesh: trimesh.Trimesh, height: float, legs: bool = False) -> np.ndarray | None:
+    """(k, 2) points of the section's piece straddling x = 0 (the largest such), or None.
+
+    With `legs`, a plane below the crotch gives the two legs instead: on each side the piece nearest the
+    midline (the hands hang farther out), as a tape around both buttocks takes them."""
+    cut = section_pieces(mesh, height)
+    pieces = [p for p in cut if p[:, 0].min() < 0 < p[:, 0].max()]
+    if pieces:
+        return max(pieces, key=lambda p: np.ptp(p[:, 0]) * np.ptp(p[:, 1]))
+    if not legs:
         return None
-    return max(pieces, key=lambda p: np.ptp(p[:, 0]) * np.ptp(p[:, 1]))
+    sides = [[p for p in cut if p[:, 0].max() < 0], [p for p in cut if p[:, 0].min() > 0]]
+    if not all(sides):
+        return None
+    return np.vstack([min(side, key=lambda p: np.abs(p[:, 0]).min()) for side in sides])
 
 
 def hull_perimeter(points: np.ndarray) -> float:
@@ -70,7 +80,7 @@ def hull_perimeter(points: np.ndarray) -> float:
 def trunk_girth(vertices, faces, height: float, mesh=None) -> float:
     """Horizontal tape around the trunk at `height` (mm above the lowest vertex)."""
     m = mesh or _mesh(vertices, faces)
-    piece = trunk_piece(m, m.vertices[:, 2].min() + height)
+    piece = trunk_piece(m, m.vertices[:, 2].min() + height, legs=True)
     if piece is None:
         raise ValueError(f"the plane {height:.0f} mm above the sole cuts no trunk")
     return hull_perimeter(piece)
@@ -79,7 +89,7 @@ def trunk_girth(vertices, faces, height: float, mesh=None) -> float:
 def trunk_extent(vertices, faces, height: float, mesh=None) -> tuple[float, float]:
     """(breadth, depth) of the trunk's section at `height` (mm above the lowest vertex)."""
     m = mesh or _mesh(vertices, faces)
-    piece = trunk_piece(m, m.vertices[:, 2].min() + height)
+    piece = trunk_piece(m, m.vertices[:, 2].min() + height, legs=True)
     if piece is None:
         raise ValueError(f"the plane {height:.0f} mm above the sole cuts no trunk")
     return float(np.ptp(piece[:, 0])), float(np.ptp(piece[:, 1]))
