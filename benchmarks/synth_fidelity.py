@@ -255,21 +255,27 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--write-report", action="store_true")
+    ap.add_argument("--from-json", type=Path, help="render the figures a previous run wrote with --json")
     args = ap.parse_args()
-    import torch
+    if args.from_json:
+        saved = json.loads(args.from_json.read_text())
+        meta, res = saved["meta"], saved["results"]
+    else:
+        import torch
 
-    torch.set_num_threads(args.threads)
-    load_start = os.getloadavg()[0]
-    res = {}
-    for g in ("male", "female"):
-        res[g] = run_gender(g, args)
-        res[g]["cv_n"] = min(args.cv_per_gender, res[g]["n"])
-        print(f"{g}: {res[g]['n']} bodies in {res[g]['wall_s']:.0f} s, ten within {res[g]['ten_within']:.1%}, "
-              f"mass MAPE {res[g]['mass']['mape']:.2f} %", flush=True)
-    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
-    meta = {"command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/synth_fidelity.py " + " ".join(sys.argv[1:]),
-            "commit": commit, "cores": os.cpu_count(), "load_start": load_start, "load_end": os.getloadavg()[0]}
+        torch.set_num_threads(args.threads)
+        load_start = os.getloadavg()[0]
+        res = {}
+        for g in ("male", "female"):
+            res[g] = run_gender(g, args)
+            res[g]["cv_n"] = min(args.cv_per_gender, res[g]["n"])
+            print(f"{g}: {res[g]['n']} bodies in {res[g]['wall_s']:.0f} s, ten within {res[g]['ten_within']:.1%}, "
+                  f"mass MAPE {res[g]['mass']['mape']:.2f} %", flush=True)
+        commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True).stdout.strip()
+        meta = {"command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/synth_fidelity.py "
+                + " ".join(a for a in sys.argv[1:] if a != "--write-report"),
+                "commit": commit, "cores": os.cpu_count(), "load_start": load_start, "load_end": os.getloadavg()[0]}
     lines = render(res, meta)
     print("\n".join(lines))
     if args.json:

@@ -332,7 +332,7 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
     assert np.mean(res.success) >= 0.6
     for i in (0, len(res) - 1):  # achieved = the tape measure of the returned body
         m = measure(res.vertices[i], names=MEASUREMENTS)
-        for k in MEASUREMENTS:
+        for k in targets:
             assert m[k] == pytest.approx(res.achieved[k][i], abs=1e-3), k
     lcs = res.params[0]["local_changes"]
     assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs

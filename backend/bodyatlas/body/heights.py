@@ -47,11 +47,11 @@ HEIGHT_LANDMARKS = {
     "lateral_malleolus_height": ("right_lateral_malleolus",),
 }
 # The knots of the re-map, bottom to top: measurements whose landmarks lie on the trunk's and
-# legs' vertical line and are far enough apart (ANSUR II means 40-230 mm). Left out: the acromion
+# legs' vertical line and are far enough apart (ANSUR II means 40-230 mm). Not knots: the acromion
 # (an arm point at the suprasternale's height), the iliocristale (5 mm above the omphalion), the
-# trochanterion (13 mm above the buttock point).
-HEIGHT_KNOTS = ("lateral_malleolus_height", "knee_height", "inseam", "buttock_height", "waist_height", "chest_height", "axilla_height",
-                "suprasternale_height", "cervicale_height", "stature")
+# trochanterion (13 mm above the buttock point); these three are measured, never fitted.
+HEIGHT_KNOTS = ("lateral_malleolus_height", "knee_height", "inseam", "buttock_height", "waist_height",
+                "chest_height", "axilla_height", "suprasternale_height", "cervicale_height", "stature")
 MAX_STRETCH = 2.0
 MIN_KNOT_GAP_MM = 15.0
 
@@ -68,7 +68,8 @@ def landmark_heights(vertices: np.ndarray, names=None) -> dict[str, np.ndarray]:
 
 
 def knot_heights(body_z: dict[str, float], person: dict[str, float]) -> tuple[np.ndarray, np.ndarray, list]:
-    """(z, H, names): the re-map's knots (the first is the sole, (0, 0)) and the measurements they are for one body, from its heights and the person's (NaN: unknown).
+    """(z, H, names): one body's re-map knots (the first is the sole, (0, 0)) and the measurements they are,
+    from the body's heights and the person's (NaN: unknown).
 
     Knots are taken bottom to top from `HEIGHT_KNOTS` where both heights are known; a knot that
     is not above the last kept one by `MIN_KNOT_GAP_MM` on both, or whose segment would need a

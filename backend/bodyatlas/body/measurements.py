@@ -60,6 +60,13 @@ Planes (o = origin, n = normal):
   `FOOT_END_CANDIDATE_MM` of either end on the template;
 * hand_length (optional): the straight distance from the right stylion to the right dactylion
   (ANSUR II hand length runs from the wrist crease at the stylion to the middle finger's tip).
+* landmark heights (`names.HEIGHT_MEASUREMENTS`: cervicale_height, ..., lateral_malleolus_height):
+  the landmark's height above the lowest skin vertex (the chest height: the bust points' mean),
+  ANSUR II's "vertical distance from the standing surface to the landmark";
+* trunk breadths and depths (`names.BREADTH_MEASUREMENTS`): the x (breadth) or y (depth) extent of the
+  section points of the trunk's horizontal section (the trunk girths' edges) through the landmark:
+  chest at the bust points, waist at the omphalion, buttock depth at the buttock point, hip breadth at
+  the right trochanterion (ANSUR II: beam caliper, standing, horizontal).
 
 Trunk girths use the vertices whose skin weight is mostly not on an arm bone; neck
 girths also drop the head's vertices (the chin); leg girths keep only the right leg's

@@ -27,6 +27,14 @@ for the forearm Anny's forearm fat and muscle changes, for the foot its depth sc
 length is along Y), for the hand its scale, each tied left = right. A body without one (NaN, or
 the column absent) keeps that local change at 0 and is not judged on it. Bodies fitted to
 the ten canonical measurements only use the same parameters, vertex subset and steps as before.
+
+Landmark heights (`names.HEIGHT_TARGETS`: the malleolus, knee, buttock, waist (omphalion), chest (bust
+points), axilla, suprasternale and cervicale heights) are targets too, fitted by the length controls
+(proxies on their own few vertices, `point_measure`); after the fit the vertical re-map
+(`heights.remap_heights`) places those that are knots exactly at the person's heights, and a second
+round refits the other targets on the re-mapped body. The Jacobian is taken per measurement through
+only the vertices that measurement touches (d m / d vertices on the detached vertices, then the
+blendshapes of those vertices), which gives the same fit for a fraction of the cost.
 """
 
 from __future__ import annotations

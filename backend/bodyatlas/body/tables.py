@@ -9,8 +9,8 @@ Two layouts are accepted (column names case-insensitive):
 
 The optional measurements (`thigh_girth`, `calf_girth`, `lower_thigh_girth`, `wrist_girth`, `forearm_girth`,
 `foot_length`, `hand_length`; ANSUR II `thighcircumference`, `calfcircumference`, `lowerthighcircumference`,
-`wristcircumference`, `forearmcircumferenceflexed`, `footlength`, `handlength`) are read when their
-columns are present and validated like the others; a row with an empty optional cell is kept
+`wristcircumference`, `forearmcircumferenceflexed`, `footlength`, `handlength`) and the landmark heights
+(`names.HEIGHT_TARGETS`, ANSUR II `cervicaleheight`, ...) are read when their columns are present and validated like the others; a row with an empty optional cell is kept
 with NaN there (the synthesis then fits that body without it).
 
 Rows that are incomplete or implausible are not dropped silently: each becomes a
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bodyatlas.body.names import ANSUR_COLUMNS, CANONICAL_MEASUREMENTS, MEASUREMENTS, OPTIONAL_MEASUREMENTS, PLAUSIBLE_RANGE_MM
+from bodyatlas.body.names import ANSUR_COLUMNS, CANONICAL_MEASUREMENTS, MEASUREMENTS, PLAUSIBLE_RANGE_MM
 from bodyatlas.units import LENGTH_UNITS, MM_PER_UNIT
 
 
