@@ -111,12 +111,16 @@ def heights(vertices, faces) -> dict[str, float]:
         raise ValueError("no plane between 35 % and 60 % of stature joins the legs: not a standing body")
     out["crotchheight"] = float(crotch)
     hs = np.arange(crotch + STEP_MM, crotch + 300.0, STEP_MM)
-    back = [trunk_piece(m, floor + h)[:, 1].max() for h in hs]
+    pieces = [trunk_piece(m, floor + h) for h in hs]
+    back = [-np.inf if p is None else p[:, 1].max() for p in pieces]
     out["buttockheight"] = float(hs[int(np.argmax(back))])
     hs = np.arange(0.66 * stature, 0.80 * stature, STEP_MM)
     front = []
     for h in hs:  # the breasts: the piece's points 30-160 mm either side of the midline
         p = trunk_piece(m, floor + h)
+        if p is None:
+            front.append(np.inf)
+            continue
         side = p[(np.abs(p[:, 0]) > 30) & (np.abs(p[:, 0]) < 160)]
         front.append(side[:, 1].min() if len(side) else np.inf)
     out["chestheight"] = float(hs[int(np.argmin(front))])

@@ -86,17 +86,30 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
     out = {f"{k}_girth": [] for k in TRUNK}
     out.update({f"{k}_{w}": [] for k in TRUNK for w in ("breadth", "depth")})
     out.update({f"height_{k}": [] for k in TAPE_HEIGHTS})
+    failures = 0
     for j, i in enumerate(idx):
         v = vertices[j]
         mesh = tape._mesh(v, faces)
         for k, (h, _) in TRUNK.items():
-            out[f"{k}_girth"].append(tape.trunk_girth(v, faces, table.values[h][i], mesh=mesh))
-            b, d = tape.trunk_extent(v, faces, table.values[h][i], mesh=mesh)
+            try:
+                g = tape.trunk_girth(v, faces, table.values[h][i], mesh=mesh)
+                b, d = tape.trunk_extent(v, faces, table.values[h][i], mesh=mesh)
+            except ValueError:  # counted: a NaN is left out of the statistics, whose n says so
+                g = b = d = np.nan
+                failures += 1
+            out[f"{k}_girth"].append(g)
             out[f"{k}_breadth"].append(b)
             out[f"{k}_depth"].append(d)
-        for k, x in tape.heights(v, faces).items():
-            out[f"height_{k}"].append(x)
-    return {k: np.asarray(x) for k, x in out.items()}
+        try:
+            hs = tape.heights(v, faces)
+        except ValueError:
+            hs = {k: np.nan for k in TAPE_HEIGHTS}
+            failures += 1
+        for k in TAPE_HEIGHTS:
+            out[f"height_{k}"].append(hs[k])
+    out = {k: np.asarray(x, dtype=float) for k, x in out.items()}
+    out["failures"] = failures
+    return out
 
 
 def run_gender(g: str, args) -> dict:
@@ -131,6 +144,7 @@ def run_gender(g: str, args) -> dict:
     out["shift"] = {k: stats(v) for k, v in res.height_shift.items()}
     # the independent tape
     ind = independent(res.vertices, faces, table, idx)
+    out["tape_failures"] = ind.pop("failures")
     for k, (h, gname) in TRUNK.items():
         out["tape"][f"{k}_girth at {h}"] = {**stats(ind[f"{k}_girth"] - table.values[gname][idx]),
                                             "vs_measure": stats(ind[f"{k}_girth"] - res.achieved[gname])}
@@ -159,7 +173,7 @@ def run_gender(g: str, args) -> dict:
         for m in held:
             if m in TRUNK_GIRTH_AT:  # a trunk girth: the independent tape at the row's ANSUR height
                 h = TRUNK_GIRTH_AT[m]
-                ours = np.array([tape.trunk_girth(v, faces, table.values[h][i]) for v, i in zip(fit.vertices, cv_idx)])
+                ours = np.array([safe_girth(v, faces, table.values[h][i]) for v, i in zip(fit.vertices, cv_idx)])
             else:
                 ours = np.array([measure(v, names=[m])[m] for v in fit.vertices])
             rows[m] = stats(ours - table.values[m][cv_idx])
@@ -168,6 +182,13 @@ def run_gender(g: str, args) -> dict:
 
 
 TRUNK_GIRTH_AT = {g: h for h, g in TRUNK.values()}
+
+
+def safe_girth(v, faces, height) -> float:
+    try:
+        return tape.trunk_girth(v, faces, height)
+    except ValueError:
+        return np.nan
 
 
 def fmt_pct(x):
@@ -213,7 +234,9 @@ def render(res: dict, meta: dict) -> list[str]:
             cells += [f"{s['median']:.1f}", f"{s['p90']:.1f}", fmt_pct(s["within15"]), f"{s['bias']:+.1f}",
                       f"{vm['median']:.1f} / {vm['p90']:.1f}" if vm else "-"]
         L.append(f"| {q} | " + " | ".join(cells) + " |")
-    L += ["", "### The ten canonical measurements, mass, the re-map", "",
+    L += ["", "Bodies on which a tape plane or a height rule found nothing (left out of the figures above): "
+          + ", ".join(f"{g} {res[g].get('tape_failures', 0)}" for g in G) + ".",
+          "", "### The ten canonical measurements, mass, the re-map", "",
           "| | men | women |", "| --- | --- | --- |",
           "| all ten within tolerance (per body) | " + " | ".join(fmt_pct(res[g]["ten_within"]) for g in G) + " |"]
     for m in CANONICAL_MEASUREMENTS:
@@ -269,6 +292,8 @@ def main() -> int:
         for g in ("male", "female"):
             res[g] = run_gender(g, args)
             res[g]["cv_n"] = min(args.cv_per_gender, res[g]["n"])
+            if args.json:  # each gender as soon as it is done
+                args.json.write_text(json.dumps({"partial": res}, indent=1))
             print(f"{g}: {res[g]['n']} bodies in {res[g]['wall_s']:.0f} s, ten within {res[g]['ten_within']:.1%}, "
                   f"mass MAPE {res[g]['mass']['mape']:.2f} %", flush=True)
         commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
