@@ -1,4 +1,14 @@
-"""Canonical measurement names (the design notes' contract), optional ones, and the ANSUR II columns they map to."""
+"""Measurement names and the ANSUR II columns they are (Gordon et al. 2014's definitions).
+
+* `CANONICAL_MEASUREMENTS`: the design contract's ten (the API, size charts);
+* `OPTIONAL_MEASUREMENTS`: limb girths and lengths and eight landmark heights (`HEIGHT_TARGETS`),
+  fitted when a table has them; `MEASUREMENTS` = both, every one a synthesis target;
+* `REPORTED_MEASUREMENTS`: measured by name and compared with ANSUR II, never fitted;
+* the comment below `BREADTH_MEASUREMENTS`: the ANSUR II columns the mesh does not define, and why.
+
+How each is measured is written beside its name (definitions in `body/measurements.py`, landmark rules
+in `body/landmarks.py`); `ANSUR_COLUMNS` maps every name to its column.
+"""
 
 CANONICAL_MEASUREMENTS = (
     "stature",
