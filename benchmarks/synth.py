@@ -36,7 +36,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="also write the figures here")
     ap.add_argument("--limb-girths", action="store_true",
-                    help="also target the optional limb girths (thigh, calf, lower thigh, wrist) read from the table")
+                    help="also target the optional measurements read from the table (limb girths and lengths, "
+                         "landmark heights)")
     ap.add_argument("--optional", default=None,
                     help="comma-separated optional targets instead of all of them (implies --limb-girths)")
     args = ap.parse_args()
@@ -57,7 +58,9 @@ def main() -> int:
     t0 = time.time()
     typical = dict(zip(CANONICAL_MEASUREMENTS, [1750, 1000, 900, 1000, 390, 430, 890, 590, 840, 410]))
     typical.update(thigh_girth=620, calf_girth=390, lower_thigh_girth=420, wrist_girth=175, forearm_girth=300,
-                   foot_length=265, hand_length=190)
+                   foot_length=265, hand_length=190, lateral_malleolus_height=70, knee_height=480, buttock_height=880,
+                   waist_height=1050, chest_height=1280, axilla_height=1320, suprasternale_height=1430,
+                   cervicale_height=1510)
     warm = {m: np.array([float(typical[m])]) for m in names}
     synthesize(warm, ["male"], steps=1, rounds=1)
     warmup = time.time() - t0
