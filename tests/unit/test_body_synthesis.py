@@ -306,8 +306,7 @@ def test_limb_proxies_agree_with_the_tape_measure():
 
 @pytest.fixture(scope="module")
 def limb_sample(ansur_dir):
-    targets, genders = _ansur_rows(ansur_dir, 6, 11)
-    assert set(LIMBS) <= set(targets)
+    targets, genders = _ansur_rows(ansur_dir, 6, 11, CANONICAL_MEASUREMENTS + LIMBS)  # the heights: test_body_heights
     return targets, genders
 
 
@@ -333,7 +332,7 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
     assert np.mean(res.success) >= 0.6
     for i in (0, len(res) - 1):  # achieved = the tape measure of the returned body
         m = measure(res.vertices[i], names=MEASUREMENTS)
-        for k in MEASUREMENTS:
+        for k in targets:
             assert m[k] == pytest.approx(res.achieved[k][i], abs=1e-3), k
     lcs = res.params[0]["local_changes"]
     assert "measure-thigh-circ-incr" in lcs and "measure-calf-circ-incr" in lcs and "measure-knee-circ-incr" in lcs
