@@ -3,6 +3,7 @@
 `fit_scan(scan)` runs the seed's template-based model generation (chapter 5.3):
 
 1. `io`: read the scan (OBJ/PLY/STL/GLB/glTF, mesh or point cloud), reject bad input;
+   `cleanup`: remove stray points, the floor and small pieces (the report counts them);
 2. `normalize`: units from the body's extent, orientation from PCA candidates scored by
    ICP of the template (or from landmarks), into the template's frame in mm;
 3. `initial`: Anny's phenotype, local changes and pose plus a similarity, fitted with a
@@ -96,6 +97,8 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     from bodyatlas.fitting.landmarks import landmark_ids, read_landmarks
     from bodyatlas.fitting.nonrigid import boundary_vertices, refine_nonrigid
     from bodyatlas.fitting.normalize import normalize_scan, orient_normals, vertex_normals
+    from bodyatlas.fitting.cleanup import clean_scan
+    from bodyatlas.fitting.io import MIN_POINTS
     from bodyatlas.fitting.report import fit_report
 
     t_start = time.perf_counter()
@@ -104,6 +107,13 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     if len(scan.points) > _max_vertices():
         raise ValueError(f"the scan has {len(scan.points)} vertices, over the limit of {_max_vertices()}")
     gender_value(gender)  # validate before the long work
+    t = time.perf_counter()
+    cleaned = clean_scan(scan.points, scan.faces, seed=seed)
+    scan = Scan(points=cleaned.points, faces=cleaned.faces)
+    if len(scan.points) < MIN_POINTS:
+        raise ValueError(f"only {len(scan.points)} points are left of the scan after removing the floor, stray points "
+                         f"and small pieces; a body scan needs at least {MIN_POINTS}")
+    times["cleanup_s"] = time.perf_counter() - t
     lm = read_landmarks(landmarks) if landmarks else {}
     ids = landmark_ids()
     template = load_template()
@@ -166,6 +176,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
         bar.close()
     report.update({
         "unit": ns.unit,
+        "cleanup": cleaned.removed,
         "orientation": {"score_mm": ns.orientation_score_mm, "candidates_mm": ns.candidates_mm,
                         "from_landmarks": len(lm_names) >= 3},
         "model": {"phenotype": init.phenotype, "scale": init.scale, "pose_rotvec": init.pose_rotvec,
