@@ -83,12 +83,14 @@ def _measure(vertices: np.ndarray) -> dict | None:
 
 
 def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *, seed: int = 0,
-             progress: bool = False, init_iterations: tuple[int, int] = (25, 35)) -> FitResult:
+             progress: bool = False, init_iterations: tuple[int, int] | None = None) -> FitResult:
     """Register a body scan to the template; see the package docstring.
 
     `points_or_mesh`: a path, a trimesh mesh/point cloud/scene, a (N, 3) array or a
     (vertices, faces) pair. `landmarks`: {name: [x, y, z]} in the scan's coordinates (or a
     JSON file). `gender`: "male"/"female" or None. `unit`: auto, mm, cm, m or in.
+    `init_iterations`: the model fit's (stage 1, stage 2) iterations; by default (60, 80) with
+    landmarks and (80, 110) without (nothing but the surface then fixes the proportions).
     Bad input raises ValueError; a fit that does not explain the scan (a non-human shape)
     comes back with report["quality"] == "failed".
     """
@@ -137,6 +139,8 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     lm_mm = {n: ns.to_canonical(np.asarray(lm[n])).tolist() for n in lm_names}
     times["normalize_s"] = time.perf_counter() - t
 
+    if init_iterations is None:
+        init_iterations = (60, 80) if len(lm_names) >= 3 else (80, 110)
     t = time.perf_counter()
     with _torch_threads(1):
         init = fit_body_model(ns.points, normals, template, gender=gender, landmark_ids=ids, landmarks_mm=lm_mm,

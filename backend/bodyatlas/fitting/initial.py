@@ -29,6 +29,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import functools
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -93,6 +95,35 @@ def region_weights(template, face_weight: float = 0.25, hand_weight: float = 0.2
     out[face] = face_weight
     out[template.component_labels != 0] = 0.0
     return out
+
+
+STATURE_GRID = np.linspace(0.05, 0.95, 7)
+OCCLUDED_ENDS_MM = 30.0  # scanners miss the soles and the top of the head: the scan is this much shorter
+
+
+@functools.lru_cache(maxsize=4)
+def _stature_by_height(gender: float | None) -> np.ndarray:
+    """Anny's stature (mm) at the height phenotypes STATURE_GRID, other phenotypes at their start values."""
+    import torch
+
+    from bodyatlas.body.template import anny_model
+
+    model = anny_model()
+    labels = list(model.phenotype_labels)
+    out = []
+    with torch.no_grad():
+        for h in STATURE_GRID:
+            ph = {k: 0.5 for k in labels}
+            ph.update(age=0.65, height=float(h), gender=0.5 if gender is None else float(gender))
+            v = model(phenotype_kwargs=ph)["vertices"][0].numpy()
+            out.append(1000.0 * np.ptp(v[:, 2]))
+    return np.array(out)
+
+
+def height_for_stature(stature_mm: float, gender: float | None) -> float:
+    """The height phenotype whose body is `stature_mm` tall (linear interpolation on the grid, clipped)."""
+    st = _stature_by_height(gender)
+    return float(np.interp(stature_mm, st, STATURE_GRID))
 
 
 def _gm(r2, sigma):
@@ -206,7 +237,9 @@ def fit_body_model(points: np.ndarray, normals: np.ndarray, template, gender=Non
     labels = list(model.phenotype_labels)
     init_ph = np.array([0.5] * len(labels))
     init_ph[labels.index("age")] = 0.65  # adults
-    init_ph[labels.index("height")] = float(np.clip(0.5 + (scale_hint - 1) * 2.5, 0.05, 0.95))
+    # the height phenotype whose body is as tall as the scan (plus what scanners miss at both ends), so
+    # that the size is right from the start: with no landmark, nothing else pins the feet along the legs
+    init_ph[labels.index("height")] = height_for_stature(np.ptp(points[:, 2]) + OCCLUDED_ENDS_MM, g)
     if g is not None:
         init_ph[labels.index("gender")] = g
     ph_logit = torch.tensor(np.log(init_ph / (1 - init_ph)), dtype=dtype).clamp(-4, 4).requires_grad_(True)
@@ -310,7 +343,9 @@ def fit_body_model(points: np.ndarray, normals: np.ndarray, template, gender=Non
             loss = e_m2s + e_s2m
             if len(lm_names):
                 # quadratic: landmarks are trusted, and must pull from afar (a robust penalty would saturate)
-                loss = loss + landmark_weight * (y[lm_pos_in_ids] - lm_pos).square().sum(-1).mean()
+                # and fading (x0.1 at the end): they place the body, the surface then decides the detail
+                lw = landmark_weight * 0.1 ** (it / max(total - 1, 1))
+                loss = loss + lw * (y[lm_pos_in_ids] - lm_pos).square().sum(-1).mean()
             loss = loss + 2.0 * torch.tanh(lc_raw).square().sum() + 20.0 * pose_rv.square().sum() \
                 + 200.0 * log_s.square().sum()
             loss.backward()

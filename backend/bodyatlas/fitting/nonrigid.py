@@ -5,14 +5,16 @@ quadratic
 
     E(D) = sum_i a_i |X0_i + D_i - q_i|^2          data: body -> scan and scan -> body pairs
          + alpha |G D|^2                            stiffness: G the mesh's edge-difference operator
-         + beta sum_l |X0_l + D_l - P_l|^2          landmarks
+         + beta sum_l |X0_l + D_l - P_l|^2          landmarks (stiff levels only)
 
 whose normal equations (diag(a) + alpha K + beta S) D = b, K = G^T G the graph Laplacian
 (Amberg's first-order stiffness on the node-arc incidence matrix), are one sparse SPD system
 shared by x, y and z (a Gauss-Newton step for the point-to-surface energy, with the
 targets q refreshed between steps). alpha follows a schedule from stiff to supple, as in
 non-rigid ICP (Amberg et al. 2007), so the body first moves as a whole and then takes on
-detail. Targets:
+detail. Landmarks pull only while the mesh is stiff (alpha >= 5): they place the body, and the
+supple levels follow the surface, not a hand-placed landmark's few millimetres of placement
+noise. Targets:
 
 * body -> scan: the nearest scan point p of vertex i, projected on the scan's tangent
   plane at p (q = X + n n.(p - X) + 0.2 (I - n n^T)(p - X)): vertices slide along the
@@ -66,6 +68,7 @@ def boundary_vertices(faces: np.ndarray | None, n: int) -> np.ndarray:
 def refine_nonrigid(x0: np.ndarray, faces: np.ndarray, skin_mask: np.ndarray, data_weight: np.ndarray,
                     points: np.ndarray, normals: np.ndarray, scan_border: np.ndarray | None = None,
                     landmark_vids=None, landmark_targets=None, landmark_weight: float = 5.0,
+                    landmark_min_alpha: float = 5.0,
                     schedule=DEFAULT_SCHEDULE, scan_to_body_weight: float = 0.5, n_scan_samples: int = 40000,
                     seed: int = 0, progress=None) -> np.ndarray:
     """Refined (V, 3) vertices; see the module docstring for the energy and the schedule."""
@@ -117,7 +120,7 @@ def refine_nonrigid(x0: np.ndarray, faces: np.ndarray, skin_mask: np.ndarray, da
             b += a2[:, None] * (mean_pt - x0s)
             a = a + a2
             diag = a.copy()
-            if len(lm_rows):
+            if len(lm_rows) and alpha >= landmark_min_alpha:
                 np.add.at(diag, lm_rows, landmark_weight)
                 np.add.at(b, lm_rows, landmark_weight * (lm_t - x0s[lm_rows]))
             mat = (sp.diags(diag) + alpha * stiffness + 1e-6 * sp.identity(n)).tocsc()
