@@ -30,6 +30,8 @@ from bodyatlas.fitting.io import Scan, as_scan, load_scan
 
 __all__ = ["FitResult", "fit_scan", "load_scan", "Scan"]
 
+ORIENTATION_CLOSE = 0.75  # candidates whose ICP score is within 1/0.75 of the best get a model-fit trial
+ORIENTATION_TRIAL_ITERATIONS = 30
 NON_HUMAN_MEDIAN_MM = 35.0  # after the model fit, a body's median scan distance is ~10 mm; a box's is far more
 
 
@@ -96,7 +98,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     """
     from bodyatlas.body.template import load_template
     from bodyatlas.fitting.initial import fit_body_model, gender_value, mesh_vertex_normals, region_weights
-    from bodyatlas.fitting.landmarks import landmark_ids, read_landmarks
+    from bodyatlas.fitting.landmarks import detect_landmarks, landmark_ids, read_landmarks
     from bodyatlas.fitting.nonrigid import boundary_vertices, refine_nonrigid
     from bodyatlas.fitting.normalize import normalize_scan, orient_normals, vertex_normals
     from bodyatlas.fitting.cleanup import clean_scan
@@ -109,6 +111,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     if len(scan.points) > _max_vertices():
         raise ValueError(f"the scan has {len(scan.points)} vertices, over the limit of {_max_vertices()}")
     gender_value(gender)  # validate before the long work
+    lm = read_landmarks(landmarks) if landmarks else {}
     t = time.perf_counter()
     cleaned = clean_scan(scan.points, scan.faces, seed=seed)
     scan = Scan(points=cleaned.points, faces=cleaned.faces)
@@ -116,36 +119,59 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
         raise ValueError(f"only {len(scan.points)} points are left of the scan after removing the floor, stray points "
                          f"and small pieces; a body scan needs at least {MIN_POINTS}")
     times["cleanup_s"] = time.perf_counter() - t
-    lm = read_landmarks(landmarks) if landmarks else {}
     ids = landmark_ids()
     template = load_template()
     skin = template.component_labels == 0
     bar = _progress_bar(progress)
+    ref_n = mesh_vertex_normals(template.vertices, template.faces)
 
     t = time.perf_counter()
     ns = normalize_scan(scan.points, scan.faces, template.vertices, skin, unit=unit, landmarks=lm,
                         landmark_ids=ids)
-    normals = vertex_normals(ns.points, scan.faces)
-    ref = ns.scale_hint * template.vertices
-    ref_n = mesh_vertex_normals(template.vertices, template.faces)
-    oriented = orient_normals(ns.points, normals, ref[skin], ref_n[skin])
-    if scan.is_mesh:  # trust the mesh's own winding, only fix a globally inverted one
-        agree = np.einsum("ij,ij->i", normals, oriented) > 0
-        normals = normals if agree.mean() >= 0.5 else -normals
-    else:
-        normals = oriented
+    raw_normals = vertex_normals(scan.points, scan.faces)  # rotation-equivariant: computed once, turned per candidate
+
+    def oriented_normals(cand):
+        normals = raw_normals @ cand.rotation.T
+        oriented = orient_normals(cand.points, normals, cand.scale_hint * template.vertices[skin], ref_n[skin])
+        if scan.is_mesh:  # trust the mesh's own winding, only fix a globally inverted one
+            agree = np.einsum("ij,ij->i", normals, oriented) > 0
+            return normals if agree.mean() >= 0.5 else -normals
+        return oriented
+
     lm_names = [n for n in lm if n in ids]
     lm_vids = [ids[n] for n in lm_names]
-    lm_mm = {n: ns.to_canonical(np.asarray(lm[n])).tolist() for n in lm_names}
     times["normalize_s"] = time.perf_counter() - t
-
     if init_iterations is None:
         init_iterations = (60, 80) if len(lm_names) >= 3 else (80, 110)
+
+    def model_fit(cand, iterations):
+        lm_mm = {n: cand.to_canonical(np.asarray(lm[n])).tolist() for n in lm_names}
+        normals = oriented_normals(cand)
+        with _torch_threads(1):
+            fit = fit_body_model(cand.points, normals, template, gender=gender, landmark_ids=ids, landmarks_mm=lm_mm,
+                                 scale_hint=cand.scale_hint, iterations=iterations, seed=seed,
+                                 progress=bar.update if bar else None)
+        return fit, normals, lm_mm
+
     t = time.perf_counter()
-    with _torch_threads(1):
-        init = fit_body_model(ns.points, normals, template, gender=gender, landmark_ids=ids, landmarks_mm=lm_mm,
-                              scale_hint=ns.scale_hint, iterations=init_iterations, seed=seed,
-                              progress=bar.update if bar else None)
+    orientation = {"candidates_mm": ns.candidates_mm, "from_landmarks": len(lm_names) >= 3, "checked": []}
+    close = [c for c in ns.alternatives if c.orientation_score_mm < ns.orientation_score_mm / ORIENTATION_CLOSE]
+    if len(lm_names) < 3 and close:
+        # the surface distance alone does not separate the candidates: a short body-model fit of each (phenotype,
+        # pose, proportions) does: a body fitted the wrong way round leaves far more of the scan unexplained
+        trials = []
+        for cand in [ns] + close[:2]:
+            fit, _, _ = model_fit(cand, (ORIENTATION_TRIAL_ITERATIONS, 0))
+            trials.append((fit.robust_residual_mm, cand))
+            orientation["checked"].append({"icp_score_mm": cand.orientation_score_mm,
+                                           "model_median_mm": fit.robust_residual_mm})
+        ns = min(trials, key=lambda x: x[0])[1]
+    init, normals, lm_mm = model_fit(ns, init_iterations)
+    orientation["score_mm"] = ns.orientation_score_mm
+    ranked = sorted(orientation["candidates_mm"])
+    orientation["margin"] = float(ranked[1] / max(ranked[0], 1e-9)) if len(ranked) > 1 else float("inf")
+    orientation["chosen_by"] = ("landmarks" if len(lm_names) >= 3 else
+                                "model fit of the close candidates" if orientation["checked"] else "ICP score")
     times["initial_fit_s"] = time.perf_counter() - t
 
     border = boundary_vertices(scan.faces, len(ns.points))
@@ -161,12 +187,20 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
         times["nonrigid_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    moved = np.linalg.norm(refined - init.vertices, axis=1)[skin]
+    evidence = {"model_median_mm": init.robust_residual_mm, "nonrigid_mean_mm": float(moved.mean()),
+                "nonrigid_p95_mm": float(np.percentile(moved, 95))}
+    if len(lm_names) < 3:
+        evidence["orientation_margin"] = orientation["margin"]
     report = fit_report(refined, template.faces, skin, ns.points, normals, landmark_vids=lm_vids,
-                        landmark_targets=lm_targets, landmark_names=lm_names, seed=seed)
+                        landmark_targets=lm_targets, landmark_names=lm_names, seed=seed, evidence=evidence)
     if init.robust_residual_mm > NON_HUMAN_MEDIAN_MM:
         report["quality"] = "failed"
         report["quality_reasons"].insert(0, f"the body model does not fit the scan (median distance "
                                             f"{init.robust_residual_mm:.0f} mm): it does not look like a human body")
+    detected = detect_landmarks(refined, ns.points, normals, ids)
+    report["landmarks_detected"] = {n: {**d, "position": ns.scan_from_canonical(np.asarray(d["position"])).tolist()}
+                                    for n, d in detected.items()}
     # the body in the template's frame: undo the fitted placement's rotation and translation (not its size)
     rot, trans = init.rotation, init.translation
     body = (refined - trans) @ rot
@@ -181,8 +215,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     report.update({
         "unit": ns.unit,
         "cleanup": cleaned.removed,
-        "orientation": {"score_mm": ns.orientation_score_mm, "candidates_mm": ns.candidates_mm,
-                        "from_landmarks": len(lm_names) >= 3},
+        "orientation": orientation,
         "model": {"phenotype": init.phenotype, "scale": init.scale, "pose_rotvec": init.pose_rotvec,
                   "initial_median_mm": init.robust_residual_mm},
         "measurements_mm": _measure(body),

@@ -15,8 +15,11 @@ is known (floors and strays would mislead the unit detection).
    30 deg of the plane's normal, and at least 98 % of the rest lies on one side; then
    every point within 3 h of the plane or beyond it goes, and the search repeats (a
    platform's step) up to twice;
-3. components: points linked when closer than 4 h (a kNN graph, `scipy.sparse.csgraph`);
-   components with fewer than 3 % of the largest one's points go.
+3. components: points linked when closer than 4 h (a kNN graph, `scipy.sparse.csgraph`) or
+   by a triangle; components with fewer than 3 % of the largest one's points go.
+
+A mesh's vertices in a connected surface of >= 1000 vertices are exempt from step 1 (a coarse
+mesh's sparse regions are not strays; its flying triangles are small components).
 
 A mesh keeps the triangles whose three corners all stay. What was removed is counted in
 `CleanScan.removed` (points per step, the floors' planes) for the fit report.
@@ -42,6 +45,7 @@ FLOOR_AXIS_DEG = 30.0
 FLOOR_ONE_SIDE = 0.98
 LINK_H = 4.0
 MIN_COMPONENT = 0.03
+SURFACE_VERTICES = 1000  # mesh vertices in a connected surface this large are exempt from step 1
 
 
 @dataclass
@@ -129,12 +133,24 @@ def _floor_check(points: np.ndarray, inliers: np.ndarray, normal: np.ndarray, of
     return normal, offset
 
 
-def components(points: np.ndarray, link: float, k: int = 10) -> np.ndarray:
-    """(N,) component labels of the graph linking points closer than `link` (kNN edges)."""
+def face_components(faces: np.ndarray, n: int) -> np.ndarray:
+    """(n,) labels of the mesh's connected components (vertices linked by triangle edges)."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+def components(points: np.ndarray, link: float, faces: np.ndarray | None = None, k: int = 10) -> np.ndarray:
+    """(N,) component labels of the graph linking points closer than `link` (kNN edges) and, for a mesh,
+    the points of a triangle (a mesh's own connectivity holds where its sampling is coarse)."""
     d, j = cKDTree(points).query(points, k=k + 1, workers=2, distance_upper_bound=link)
     rows = np.repeat(np.arange(len(points)), k + 1)
     ok = np.isfinite(d.ravel())
-    g = coo_matrix((np.ones(ok.sum()), (rows[ok], j.ravel()[ok])), shape=(len(points), len(points)))
+    r, c = rows[ok], j.ravel()[ok]
+    if faces is not None and len(faces):
+        r = np.concatenate([r, faces[:, 0], faces[:, 1]])
+        c = np.concatenate([c, faces[:, 1], faces[:, 2]])
+    g = coo_matrix((np.ones(len(r)), (r, c)), shape=(len(points), len(points)))
     return connected_components(g, directed=False)[1]
 
 
@@ -148,6 +164,9 @@ def clean_scan(points: np.ndarray, faces: np.ndarray | None = None, seed: int = 
     removed: dict = {"points_in": n0}
 
     out = statistical_outliers(points)
+    if faces is not None and len(faces):  # a vertex of a sizeable surface is not a stray, however coarse the mesh
+        lab = face_components(faces, n0)
+        out &= np.bincount(lab)[lab] < SURFACE_VERTICES
     keep &= ~out
     removed["stray_points"] = int(out.sum())
 
@@ -173,7 +192,13 @@ def clean_scan(points: np.ndarray, faces: np.ndarray | None = None, seed: int = 
     idx = np.flatnonzero(keep)
     if len(idx) == 0:
         raise ValueError("nothing is left of the scan after removing stray points and the floor")
-    labels = components(points[idx], LINK_H * h)
+    sub_faces = None
+    if faces is not None and len(faces):
+        f = faces[keep[faces].all(axis=1)]
+        remap = -np.ones(n0, np.int64)
+        remap[idx] = np.arange(len(idx))
+        sub_faces = remap[f]
+    labels = components(points[idx], LINK_H * h, sub_faces)
     sizes = np.bincount(labels)
     small = sizes[labels] < MIN_COMPONENT * sizes.max()
     keep[idx[small]] = False

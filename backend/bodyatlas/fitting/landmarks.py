@@ -54,3 +54,45 @@ def read_landmarks(source) -> dict[str, list[float]]:
             raise ValueError(f"landmark {name!r} must be three finite numbers [x, y, z], got {xyz!r}")
         out[name] = arr.tolist()
     return out
+
+
+SNAP_MM = 10.0  # a landmark is placed on the scan when the scan's surface is this close to the fitted body
+CONFIDENCE_SCALE_MM = 4.0
+SUPPORT_RADIUS_MM = 30.0
+
+
+def detect_landmarks(vertices: np.ndarray, points: np.ndarray, normals: np.ndarray, ids: dict[str, int]) -> dict:
+    """The template's landmarks found on the scan through the registered body, each with a confidence.
+
+    For landmark vertex v of the fitted body (canonical mm), with d(x) the point-to-plane distance of x
+    to its nearest scan point:
+
+        position   = v projected on the scan's tangent plane at its nearest scan point p,
+                     v - ((v - p) . n_p) n_p, when |v - p| <= SNAP_MM (else v: the scan has a hole there)
+        confidence = exp(-(d(v) / 4 mm)^2) * (share of body vertices within 30 mm of v that have
+                     scan data within 10 mm)
+
+    so a landmark in a hole (crotch, armpit) or where the fit does not lie on the scan comes with a low
+    confidence. The position is the fit's correspondence, not a separate geometric rule: it is as good as
+    the registration, which the benchmark measures per vertex.
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    names = sorted(ids)
+    vids = np.array([ids[n] for n in names])
+    v = vertices[vids]
+    dist, j = tree.query(v, workers=2)
+    n = normals[j]
+    plane = np.abs(np.einsum("ij,ij->i", v - points[j], n))
+    body_tree = cKDTree(vertices)
+    out = {}
+    for k, name in enumerate(names):
+        near = body_tree.query_ball_point(v[k], SUPPORT_RADIUS_MM)
+        dn, _ = tree.query(vertices[near], distance_upper_bound=SNAP_MM)
+        support = float(np.isfinite(dn).mean()) if len(near) else 0.0
+        snapped = dist[k] <= SNAP_MM
+        pos = v[k] - (n[k] @ (v[k] - points[j[k]])) * n[k] if snapped else v[k]  # onto the scan's tangent plane
+        conf = float(np.exp(-(plane[k] / CONFIDENCE_SCALE_MM) ** 2) * support) if snapped else 0.0
+        out[name] = {"position": pos.tolist(), "confidence": round(conf, 3), "distance_mm": float(dist[k])}
+    return out

@@ -117,6 +117,7 @@ class NormalizedScan:
     scale_hint: float  # size of the scan relative to the template (from the ICP)
     orientation_score_mm: float
     candidates_mm: list[float] = field(default_factory=list)
+    alternatives: list = field(default_factory=list)  # the other orientation candidates, best first
 
     @property
     def unit_mm(self) -> float:
@@ -176,13 +177,20 @@ def normalize_scan(points: np.ndarray, faces, reference: np.ndarray, reference_m
             s = height / ref_h
             t = c - s * rot @ ref_c
             results.append(similarity_icp(ref, tree, sub, s, rot, t))
-    s, rot, t, score = min(results, key=lambda r: r[3])
-    # template -> scan is x_scan_mm = s R x + t; canonical = R^T (x_scan_mm - t) keeps the scan's size
-    r_c = rot.T
-    t_c = -r_c @ t
-    return NormalizedScan(points=pts_mm @ r_c.T + t_c, faces=faces, unit=unit, rotation=r_c, translation=t_c,
-                          scale_hint=float(s), orientation_score_mm=score,
-                          candidates_mm=[r[3] for r in results])
+    order = np.argsort([r[3] for r in results])
+    scores = [r[3] for r in results]
+
+    def as_normalized(k):
+        s, rot, t, score = results[k]
+        # template -> scan is x_scan_mm = s R x + t; canonical = R^T (x_scan_mm - t) keeps the scan's size
+        r_c = rot.T
+        t_c = -r_c @ t
+        return NormalizedScan(points=pts_mm @ r_c.T + t_c, faces=faces, unit=unit, rotation=r_c, translation=t_c,
+                              scale_hint=float(s), orientation_score_mm=score, candidates_mm=scores)
+
+    best = as_normalized(order[0])
+    best.alternatives = [as_normalized(k) for k in order[1:]]
+    return best
 
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray | None, k: int = 12) -> np.ndarray:
