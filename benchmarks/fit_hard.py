@@ -111,6 +111,14 @@ def flag_precision(rows, n_calibration: int) -> dict:
     return out
 
 
+def suggest_thresholds(rows) -> dict:
+    """Thresholds for report.GOOD from calibration rows: 1.2 x the largest value among the fits that meet
+    their target (every right fit passes, with a margin), for the evidence a wrong fit drives up."""
+    right = [r[k] for r in rows for k in ("landmarks", "no_landmarks", "degraded") if k in r and meets(r[k], k)]
+    return {key: round(1.2 * max(f["evidence"][key] for f in right), 1)
+            for key in ("model_median_mm", "nonrigid_p95_mm") if right}
+
+
 def reflag(rows):
     """The quality flag of every stored fit recomputed with the fitter's current thresholds."""
     from bodyatlas.fitting.report import quality_flag
@@ -135,6 +143,8 @@ def markdown(rows, summary, info) -> str:
              "ground truth (an implementation separate from the fitter's). Targets: with landmarks mean <= 5 mm "
              "and p95 <= 15 mm, without mean <= 6 mm and p95 <= 18 mm, on every scan, none refused; <= 30 s per "
              "200k-point scan.", "",
+             "Times: wall-clock seconds (CPU seconds of the process, all threads, in brackets: the shared machine's "
+             "load stretches the wall time, not the CPU time).", "",
              "| scan | kind | unit | points (clutter) | floor | LM mean | LM p95 | LM s | LM flag | no-LM mean | "
              "no-LM p95 | no-LM s | no-LM flag |", "|" + "---|" * 13]
     def cell(r, k):
@@ -142,7 +152,7 @@ def markdown(rows, summary, info) -> str:
             return "refused", "", f"{r['runtime_s']:.1f}", "refused"
         ok = r["mean_mm"] <= TARGETS[k][0] and r["p95_mm"] <= TARGETS[k][1]
         mark = "" if ok else " ✗"
-        return f"{r['mean_mm']:.1f}{mark}", f"{r['p95_mm']:.1f}", f"{r['runtime_s']:.1f}", r["quality"]
+        return f"{r['mean_mm']:.1f}{mark}", f"{r['p95_mm']:.1f}", f"{r['runtime_s']:.0f} ({r['cpu_s']:.0f})", r["quality"]
     for r in rows:
         a, b = cell(r["landmarks"], "landmarks"), cell(r["no_landmarks"], "no_landmarks")
         lines.append(f"| {r['seed']} | {r['kind']} | {r['unit']} | {r['n_vertices']} ({r['n_clutter']}) | "
@@ -151,16 +161,21 @@ def markdown(rows, summary, info) -> str:
     for k, s in summary["modes"].items():
         lines.append(f"- **{k.replace('_', ' ')}**: mean of means {s['mean_mm']:.2f} mm (worst {s['worst_mean_mm']:.2f}),"
                      f" mean p95 {s['p95_mm']:.2f} mm (worst {s['worst_p95_mm']:.2f}); {s['meet_target']}/{s['n']} "
-                     f"scans meet the target; refused {s['refused']}; time mean {s['runtime_mean_s']:.1f} s, max "
-                     f"{s['runtime_max_s']:.1f} s (max at >= 180k points: {s['runtime_max_200k_s']}); "
+                     f"scans meet the target; refused {s['refused']}; wall time mean {s['runtime_mean_s']:.1f} s, max "
+                     f"{s['runtime_max_s']:.1f} s (max at >= 180k points: {s['runtime_max_200k_s']}); CPU time mean "
+                     f"{s['cpu_mean_s']:.1f} s, max {s['cpu_max_s']:.1f} s (max at >= 180k points: {s['cpu_max_200k_s']}); "
                      f"flagged good {s['good']} of which {s['good_correct']} meet the target "
                      f"(precision {s['good_precision']}); units right {s['unit_ok']}/{s['n']}")
     fp = summary.get("flag")
     if fp:
+        from bodyatlas.fitting.report import GOOD
         lines += ["", "## Quality flag", "",
                   "A fit is *right* when it meets the target of its mode (the short 8+8-iteration calibration fits "
                   "are held to the no-landmark target). Thresholds chosen on the first "
-                  f"{summary['n_calibration']} scans, precision also given on the other, held-out ones.", "",
+                  f"{summary['n_calibration']} scans (1.2 x the largest model-stage median and non-rigid p95 among their "
+                  "right fits; the flags are recomputed from each fit's stored evidence with `--reflag`), precision "
+                  "also given on the other, held-out ones. Thresholds: "
+                  + ", ".join(f"`{k}` {v}" for k, v in GOOD.items()) + ".", "",
                   "| scans | fits | flagged good | good and right | right | precision | recall |", "|---|---|---|---|---|---|---|"]
         for part, f in fp.items():
             prec = "n/a" if f["precision"] is None else f"{f['precision']:.2f}"
@@ -192,6 +207,8 @@ def summarise(rows, key):
     good = [r for r in fitted if r["quality"] == "good"]
     good_ok = [r for r in good if meets(r, key)]
     big = [r["runtime_s"] for r, row in zip(rs, rows) if row["n_vertices"] >= 180_000]
+    big_cpu = [r["cpu_s"] for r, row in zip(rs, rows) if row["n_vertices"] >= 180_000 and "cpu_s" in r]
+    cpu = [r["cpu_s"] for r in rs if "cpu_s" in r]
     return {"n": len(rs), "mean_mm": float(np.mean([r["mean_mm"] for r in fitted])) if fitted else float("nan"),
             "worst_mean_mm": float(max(r["mean_mm"] for r in fitted)) if fitted else float("nan"),
             "p95_mm": float(np.mean([r["p95_mm"] for r in fitted])) if fitted else float("nan"),
@@ -200,6 +217,8 @@ def summarise(rows, key):
             "runtime_mean_s": float(np.mean([r["runtime_s"] for r in rs])),
             "runtime_max_s": float(max(r["runtime_s"] for r in rs)),
             "runtime_max_200k_s": f"{max(big):.1f} s" if big else "none that large",
+            "cpu_mean_s": float(np.mean(cpu)) if cpu else float("nan"), "cpu_max_s": float(max(cpu)) if cpu else float("nan"),
+            "cpu_max_200k_s": f"{max(big_cpu):.1f} s" if big_cpu else "none that large",
             "good": len(good), "good_correct": len(good_ok),
             "good_precision": f"{len(good_ok) / len(good):.2f}" if good else "n/a",
             "unit_ok": sum(1 for r in fitted if r["unit_ok"])}
@@ -245,6 +264,7 @@ def main(argv=None) -> int:
         summary = {"modes": {m: summarise(rows, m) for m in modes}, "refusals": refusals(),
                    "n_calibration": n_cal, "flag": flag_precision(rows, n_cal)}
         print(json.dumps(summary, indent=2))
+        print("suggested from the calibration scans:", suggest_thresholds(rows[:n_cal]))
         if args.out:
             args.out.write_text(markdown(rows, summary, info))
         if args.json:
@@ -258,6 +278,7 @@ def main(argv=None) -> int:
                    "flag": flag_precision(rows, stored["summary"]["n_calibration"])}
         info["command"] += f"  (flags recomputed: python benchmarks/fit_hard.py --reflag {args.reflag.name} --out ...)"
         print(json.dumps(summary["flag"], indent=2))
+        print("suggested from the calibration scans:", suggest_thresholds(rows[:summary["n_calibration"]]))
         if args.out:
             args.out.write_text(markdown(rows, summary, info))
         if args.json:

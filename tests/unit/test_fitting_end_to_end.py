@@ -133,3 +133,23 @@ def test_cli_bad_input_is_one_sentence(tmp_path, capsys):
     assert code == 1
     err = capsys.readouterr().err
     assert "1 triangle" in err and "Traceback" not in err
+
+
+def test_close_orientation_candidates_are_decided_by_a_model_fit(template, small_scan, monkeypatch):
+    """When the ICP scores do not separate the candidates, a short model fit of each does (forced here)."""
+    import bodyatlas.fitting as fitting
+
+    monkeypatch.setattr(fitting, "ORIENTATION_CLOSE", 1e-3)  # every candidate counts as close
+    scan, gt, meta = small_scan
+    res = fit_scan(trimesh.PointCloud(scan.vertices), init_iterations=(40, 20))
+    o = res.report["orientation"]
+    assert o["chosen_by"] == "model fit of the close candidates" and len(o["checked"]) == 3
+    # the wrong-way-round candidates leave the model far from the scan
+    medians = sorted(c["model_median_mm"] for c in o["checked"])
+    assert medians[1] > 1.5 * medians[0]
+    skin = template.component_labels == 0
+    err = np.linalg.norm(make_scans.to_canonical(res.in_scan_frame(), meta) - gt, axis=1)[skin]
+    assert err.mean() < 20.0  # a short fit, but the right way round: a turned body is off by decimetres
+    v, t = res.vertices, template.vertices
+    nose = np.argmin(np.where(skin, t[:, 1], np.inf))
+    assert v[nose, 1] < v[skin, 1].mean() - 50  # facing -Y

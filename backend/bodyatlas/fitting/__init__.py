@@ -5,13 +5,18 @@
 1. `io`: read the scan (OBJ/PLY/STL/GLB/glTF, mesh or point cloud), reject bad input;
    `cleanup`: remove stray points, the floor and small pieces (the report counts them);
 2. `normalize`: units from the body's extent, orientation from PCA candidates scored by
-   ICP of the template (or from landmarks), into the template's frame in mm;
-3. `initial`: Anny's phenotype, local changes and pose plus a similarity, fitted with a
-   robust point-to-surface loss in torch;
+   ICP of the template (or from landmarks), into the template's frame in mm; candidates
+   whose ICP score is within 1/0.75 of the best are decided by a short model fit of each
+   (the lowest median scan distance wins: surface distance alone can miss a turned body);
+3. `initial`: Anny's phenotype, local changes (left and right separate) and pose plus a
+   similarity, fitted with a robust point-to-surface loss in torch, the height phenotype
+   started from the scan's stature;
 4. `nonrigid`: landmark-weighted Gauss-Newton non-rigid ICP with a stiffness schedule,
    low weight on face and hands, holes ignored by distance/normal/border rejection;
-5. `report`: residuals both ways, coverage, landmark errors, measurements, runtime and a
-   quality flag ("good", "poor", "failed").
+5. `report`: residuals both ways, coverage, landmark errors, the landmarks detected on the
+   scan with a confidence each (`landmarks.detect_landmarks`), what the clean-up removed,
+   measurements, runtime and a quality flag ("good", "poor", "failed") from the fit's own
+   evidence (`report.quality_flag`).
 
 The registered body is returned in the template's frame (Z up, face towards -Y, mm) with
 the template's vertex order; `FitResult.scan_from_body` maps it back onto the scan.
@@ -169,7 +174,8 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     init, normals, lm_mm = model_fit(ns, init_iterations)
     orientation["score_mm"] = ns.orientation_score_mm
     ranked = sorted(orientation["candidates_mm"])
-    orientation["margin"] = float(ranked[1] / max(ranked[0], 1e-9)) if len(ranked) > 1 else float("inf")
+    # None when there was one candidate (landmarks): the report must stay strict JSON (no Infinity)
+    orientation["margin"] = float(ranked[1] / max(ranked[0], 1e-9)) if len(ranked) > 1 else None
     orientation["chosen_by"] = ("landmarks" if len(lm_names) >= 3 else
                                 "model fit of the close candidates" if orientation["checked"] else "ICP score")
     times["initial_fit_s"] = time.perf_counter() - t
@@ -190,7 +196,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     moved = np.linalg.norm(refined - init.vertices, axis=1)[skin]
     evidence = {"model_median_mm": init.robust_residual_mm, "nonrigid_mean_mm": float(moved.mean()),
                 "nonrigid_p95_mm": float(np.percentile(moved, 95))}
-    if len(lm_names) < 3:
+    if len(lm_names) < 3 and orientation["margin"] is not None:
         evidence["orientation_margin"] = orientation["margin"]
     report = fit_report(refined, template.faces, skin, ns.points, normals, landmark_vids=lm_vids,
                         landmark_targets=lm_targets, landmark_names=lm_names, seed=seed, evidence=evidence)
