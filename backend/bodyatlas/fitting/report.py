@@ -20,7 +20,9 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-GOOD = {"p95_mm": 10.0, "explained": 0.97, "model_median_mm": 12.0, "nonrigid_p95_mm": 40.0, "body_observed": 0.6,
+# model_median_mm and nonrigid_p95_mm: 1.2 x the largest among the fits meeting the targets on 10 calibration
+# scans (benchmarks/fit_hard.py, seeds 5000-5009); reports/fitting.md gives the precision on 10 held-out scans
+GOOD = {"p95_mm": 10.0, "explained": 0.97, "model_median_mm": 11.3, "nonrigid_p95_mm": 11.2, "body_observed": 0.6,
         "orientation_margin": 1.3}
 POOR = {"p95_mm": 25.0, "explained": 0.90}
 COVERED_MM = 10.0
