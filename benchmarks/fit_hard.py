@@ -259,6 +259,7 @@ def main(argv=None) -> int:
             " ; python benchmarks/fit_hard.py --combine " + " ".join(f.name for f in args.combine)
         info["load_after"] = " / ".join(part["info"]["load_after"] for part in parts)
         info["load_before"] = " / ".join(part["info"]["load_before"] for part in parts)
+        info["commit"] = f"fits at {info['commit']}; flags and summary at {run_info(None, '')['commit']}"
         reflag(rows)  # the flags with the fitter's current thresholds (chosen on the calibration scans' evidence)
         modes = [m for m in ("landmarks", "no_landmarks") if m in rows[0]]
         n_cal = args.n_calibration if args.n_calibration is not None else len(rows) // 2
