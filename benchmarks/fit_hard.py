@@ -193,6 +193,16 @@ def markdown(rows, summary, info) -> str:
                   f"{np.mean([d['n_confident'] for d in det]):.1f} of them on average; their error (known placement "
                   f"undone, no similarity): median {np.median(med):.1f} mm, p90 {np.median(p90):.1f} mm (medians over "
                   f"fits); the low-confidence ones: median {np.median(lo) if lo else float('nan'):.1f} mm."]
+    if summary.get("timing"):
+        tm = summary["timing"]
+        r = tm["scans"][0]
+        lines += ["", "## Time on a large scan at low load", "",
+                  f"`{tm['info']['command']}` (commit {tm['info']['commit']}, load average {tm['info']['load_before']} "
+                  f"before, {tm['info']['load_after']} after): scan {r['seed']}, {r['n_vertices']} points "
+                  f"({r['n_clutter']} clutter), " + "; ".join(
+                      f"{k.replace('_', ' ')} {r[k]['runtime_s']:.1f} s wall, {r[k]['cpu_s']:.1f} s CPU, "
+                      f"{r[k]['mean_mm']:.1f} / {r[k]['p95_mm']:.1f} mm" for k in ("landmarks", "no_landmarks") if k in r)
+                  + "."]
     ref = summary["refusals"]
     lines += ["", f"- box (500 x 300 x 1750 mm): quality `{ref['box']['quality']}` — “{ref['box']['sentence']}”",
               f"- empty scan: refused {ref['empty']['refused']} — “{ref['empty'].get('sentence', '')}”", ""]
@@ -246,6 +256,8 @@ def main(argv=None) -> int:
                    help="also fit each scan with a short model fit (8+8 iterations, no landmarks) for the flag's precision")
     p.add_argument("--combine", type=Path, nargs="+", default=None,
                    help="summarise the per-scan rows of earlier --json runs (shards), run the refusal checks, write --out")
+    p.add_argument("--timing", type=Path, default=None,
+                   help="with --combine: the --json of a separate run on a large scan at low load, quoted for the time target")
     p.add_argument("--n-calibration", type=int, default=None,
                    help="scans (in seed order) on which the flag's thresholds are chosen; default half")
     p.add_argument("--reflag", type=Path, default=None,
@@ -265,6 +277,9 @@ def main(argv=None) -> int:
         n_cal = args.n_calibration if args.n_calibration is not None else len(rows) // 2
         summary = {"modes": {m: summarise(rows, m) for m in modes}, "refusals": refusals(),
                    "n_calibration": n_cal, "flag": flag_precision(rows, n_cal)}
+        if args.timing:
+            summary["timing"] = json.loads(args.timing.read_text())
+            info["command"] += f" --timing {args.timing.name}"
         print(json.dumps(summary, indent=2))
         print("suggested from the calibration scans:", suggest_thresholds(rows[:n_cal]))
         if args.out:
