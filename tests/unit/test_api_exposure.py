@@ -17,23 +17,6 @@ REPO = Path(__file__).resolve().parents[2]
 REDIS = os.environ.get("BODYATLAS_TEST_REDIS", "redis://127.0.0.1:6379/11")
 
 
-@pytest.fixture()
-def make_app(tmp_path, monkeypatch):
-    from bodyatlas import settings as settings_mod
-    from bodyatlas.api.app import create_app
-
-    def make(**env):
-        for k, v in env.items():
-            monkeypatch.setenv(f"BODYATLAS_{k.upper()}", str(v))
-        monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
-        monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
-        settings_mod.get_settings.cache_clear()
-        return create_app()
-
-    yield make
-    settings_mod.get_settings.cache_clear()
-
-
 def _client(app, host="127.0.0.1", base="http://127.0.0.1"):
     return httpx.AsyncClient(transport=httpx.ASGITransport(app=app, client=(host, 40000)), base_url=base)
 
@@ -51,8 +34,8 @@ def _key(name="k"):
         s.close()
 
 
-def test_an_open_server_answers_only_loopback_and_a_keyed_one_answers_anyone_with_a_key(make_app):
-    open_app = make_app()
+def test_an_open_server_answers_only_loopback_and_a_keyed_one_answers_anyone_with_a_key(app_with):
+    open_app = app_with()
 
     async def go_open():
         async with _client(open_app) as local, _client(open_app, host="192.168.1.20") as remote:
@@ -63,7 +46,7 @@ def test_an_open_server_answers_only_loopback_and_a_keyed_one_answers_anyone_wit
             assert (await remote.get("/api/v1/health")).status_code == 200  # health checks stay open
 
     asyncio.run(go_open())
-    keyed_app = make_app(write_requires_key="true", read_requires_key="true")
+    keyed_app = app_with(write_requires_key="true", read_requires_key="true")
     _, token = _key()
 
     async def go_keyed():
@@ -74,8 +57,8 @@ def test_an_open_server_answers_only_loopback_and_a_keyed_one_answers_anyone_wit
     asyncio.run(go_keyed())
 
 
-def test_unknown_host_names_are_refused_and_configured_ones_answered(make_app):
-    app = make_app(allowed_hosts='["atlas.example.org"]')
+def test_unknown_host_names_are_refused_and_configured_ones_answered(app_with):
+    app = app_with(allowed_hosts='["atlas.example.org"]')
 
     async def go():
         async with _client(app, base="http://rebound.attacker.example") as c:  # DNS rebinding: a foreign name
@@ -87,8 +70,8 @@ def test_unknown_host_names_are_refused_and_configured_ones_answered(make_app):
     asyncio.run(go())
 
 
-def test_cross_site_writes_from_a_browser_are_refused(make_app):
-    app = make_app()
+def test_cross_site_writes_from_a_browser_are_refused(app_with):
+    app = app_with()
     csv_text = b"# unit: in\ndim,S,M\nchest (min),30,34\nchest (max),34,38\n"
 
     async def go():
@@ -109,7 +92,7 @@ def test_cross_site_writes_from_a_browser_are_refused(make_app):
     asyncio.run(go())
 
 
-def test_the_rate_limit_is_keyed_on_the_verified_key_and_shared_through_redis(make_app):
+def test_the_rate_limit_is_keyed_on_the_verified_key_and_shared_through_redis(app_with):
     import redis
 
     try:
@@ -120,7 +103,7 @@ def test_the_rate_limit_is_keyed_on_the_verified_key_and_shared_through_redis(ma
     addr = f"10.{uuid.uuid4().int % 250}.{uuid.uuid4().int % 250}.1"  # a fresh window: Redis keeps one a minute
     settings = dict(write_requires_key="true", read_requires_key="true", rate_limit="4/minute",
                     rate_limit_storage=REDIS)
-    first, second = make_app(**settings), make_app(**settings)  # two API processes sharing one Redis
+    first, second = app_with(**settings), app_with(**settings)  # two API processes sharing one Redis
     key_id, token = _key(prefix)
     other_id, other = _key(prefix + "b")
 
@@ -139,12 +122,12 @@ def test_the_rate_limit_is_keyed_on_the_verified_key_and_shared_through_redis(ma
     asyncio.run(go())
 
 
-def test_a_revoked_key_stops_working_with_the_next_request(make_app):
+def test_a_revoked_key_stops_working_with_the_next_request(app_with):
     from bodyatlas.api.auth import revoke_key
     from bodyatlas.settings import get_settings
     from bodyatlas.store.db import session_factory
 
-    app = make_app(write_requires_key="true", read_requires_key="true")
+    app = app_with(write_requires_key="true", read_requires_key="true")
     key_id, token = _key()
 
     async def go():

@@ -3,28 +3,9 @@
 import asyncio
 
 import httpx
-import pytest
 from fastapi import FastAPI
 
 from bodyatlas.api.limits import BodySizeLimit, RateLimit, RequestTimeout
-
-
-@pytest.fixture()
-def app_with(tmp_path, monkeypatch):
-    """The real BodyAtlas app on a temporary store, with the given limits."""
-    from bodyatlas import settings as settings_mod
-    from bodyatlas.api.app import create_app
-
-    def make(**limits):
-        for k, v in limits.items():
-            monkeypatch.setenv(f"BODYATLAS_{k.upper()}", str(v))
-        monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
-        monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
-        settings_mod.get_settings.cache_clear()
-        return create_app()
-
-    yield make
-    settings_mod.get_settings.cache_clear()
 
 
 def _client(app) -> httpx.AsyncClient:

@@ -9,24 +9,6 @@ import pytest
 from bodyatlas.sizing.io import chart_from_csv, split_min_max
 
 
-@pytest.fixture()
-def app_with(tmp_path, monkeypatch):
-    """The real BodyAtlas app on a temporary store, with the given settings."""
-    from bodyatlas import settings as settings_mod
-    from bodyatlas.api.app import create_app
-
-    def make(**env):
-        for k, v in env.items():
-            monkeypatch.setenv(f"BODYATLAS_{k.upper()}", str(v))
-        monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
-        monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
-        settings_mod.get_settings.cache_clear()
-        return create_app()
-
-    yield make
-    settings_mod.get_settings.cache_clear()
-
-
 def _client(app) -> httpx.AsyncClient:
     return httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1")
 

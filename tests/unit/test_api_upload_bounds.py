@@ -13,23 +13,6 @@ import trimesh
 from bodyatlas.worker.meshcheck import check_scan_file, is_text_mesh
 
 
-@pytest.fixture()
-def app_with(tmp_path, monkeypatch):
-    from bodyatlas import settings as settings_mod
-    from bodyatlas.api.app import create_app
-
-    def make(**env):
-        for k, v in env.items():
-            monkeypatch.setenv(f"BODYATLAS_{k.upper()}", str(v))
-        monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
-        monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
-        settings_mod.get_settings.cache_clear()
-        return create_app()
-
-    yield make
-    settings_mod.get_settings.cache_clear()
-
-
 def _zip(entries: dict[str, bytes]) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
