@@ -235,13 +235,15 @@ def scan_files(tmp_path_factory) -> dict[str, bytes]:
     from make_scans import make_scan  # noqa: PLC0415
 
     from bodyatlas.body.measurements import measure  # noqa: PLC0415
+    from bodyatlas.body.names import MEASUREMENTS  # noqa: PLC0415  (what the measure stage stores)
 
     out = {}
     for seed in (11, 12, 13):
         scan, truth, _meta = make_scan(seed, n_vertices=20_000)
         out[f"scan_{seed}.ply"] = scan.export(file_type="ply")
         # the generating body's own measurements (mm), kept so the fitted body can be held to them
-        SCAN_TRUTH[f"scan_{seed}.ply"] = {k: float(v) for k, v in measure(truth).items() if v is not None}
+        SCAN_TRUTH[f"scan_{seed}.ply"] = {k: float(v) for k, v in measure(truth, names=MEASUREMENTS).items()
+                                           if v is not None}
     return out
 
 
