@@ -13,9 +13,15 @@ from pathlib import Path
 import numpy as np
 
 
+# Height-only points of the measurements, not surface landmarks an operator places on a scan: the
+# axilla is the template's arm-trunk seam, inside the armpit a scanner rarely sees (pulling the fit
+# to a noisy one put the clean test scan at 5.19 mm mean error, over the 5 mm target).
+NOT_FOR_FITTING = frozenset({"left_axilla", "right_axilla"})
+
+
 @functools.lru_cache(maxsize=1)
 def landmark_ids() -> dict[str, int]:
-    """{name: template vertex id} for every landmark the template defines."""
+    """{name: template vertex id} for every landmark the template defines that the fitter uses."""
     try:
         from bodyatlas.body.landmarks import LANDMARKS
     except ImportError:  # landmarks module not available: the few that need no anatomy rules
@@ -26,7 +32,7 @@ def landmark_ids() -> dict[str, int]:
         return {"top_of_head": int(body[np.argmax(v[body, 2])]),
                 "left_dactylion": int(body[np.argmax(v[body, 0])]),
                 "right_dactylion": int(body[np.argmin(v[body, 0])])}
-    return {str(k): int(v) for k, v in dict(LANDMARKS).items()}
+    return {str(k): int(v) for k, v in dict(LANDMARKS).items() if k not in NOT_FOR_FITTING}
 
 
 def read_landmarks(source) -> dict[str, list[float]]:
