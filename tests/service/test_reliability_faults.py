@@ -81,14 +81,19 @@ def test_queued_work_survives_a_redis_crash_and_results_survive_an_api_restart(t
         else:
             pytest.fail(f"no body finished before the crash: {states}")
         before = svc.ok("GET", f"/datasets/{ds['id']}")["bodies"]
+        queued_before = broker.queued()  # 2 in the runs seen here (6 bodies, one worker slot)
         broker.kill()
         time.sleep(3)
         broker.start()  # from its append-only file
         survived_queue = broker.queued()
+        # the queued messages are back (the reconnecting worker may already have taken one or two)
+        assert survived_queue >= queued_before - 2, (queued_before, survived_queue)
+        assert queued_before == 0 or survived_queue >= 1, (queued_before, survived_queue)
 
         final = svc.wait_bodies(ds["id"], N_BODIES, timeout=600)
         assert final["bodies"].get("SUCCESS", 0) == N_BODIES, final["bodies"]
-        print(f"redis crash: before={before} queued after restart={survived_queue} final={final['bodies']}")
+        print(f"redis crash: before={before} queued {queued_before} -> {survived_queue} after restart, "
+              f"final={final['bodies']}")
 
         # Restart the API: job states and results read back unchanged.
         jobs_before = {j: svc.ok("GET", f"/jobs/{j}")["state"] for j in up["job_ids"]}
