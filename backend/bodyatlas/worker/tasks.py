@@ -502,38 +502,21 @@ _SPECTRUM_SOLVERS: dict = {}  # per worker process: (operator, k) -> bodyatlas.s
 
 
 def spectrum_of(vertices: np.ndarray, operator: str, k: int) -> dict:
-    mod = _core("bodyatlas.spectrum", "spectra")
-    fn = getattr(mod, "spectrum", None)
-    if fn is None:
-        raise CoreMissing("spectra are not available in this build yet (bodyatlas.spectrum.spectrum)")
-    import inspect
+    from bodyatlas.spectrum import PopulationSolver, spectrum
 
     t0 = time.perf_counter()
-    population = getattr(mod, "PopulationSolver", None)
-    if population is not None:
-        # one solver per worker process and (operator, k): the bodies a worker receives share the
-        # template's topology, symbolic factorisation and the previous body's spectrum (slice shifts)
-        key = (operator, int(k))
-        if key not in _SPECTRUM_SOLVERS:
-            _SPECTRUM_SOLVERS[key] = population(_template().faces, operator, int(k), n_jobs=1)
-        try:
-            out = _SPECTRUM_SOLVERS[key].solve(vertices)
-        except ValueError:  # e.g. degenerate triangles: the full path repairs (with a warning) or refuses
-            out = fn(vertices, _template().faces, operator, k, n_jobs=1)
-    else:
-        # one process per worker: parallelism comes from more workers (a pool in a pool would oversubscribe)
-        kw = {"n_jobs": 1} if "n_jobs" in inspect.signature(fn).parameters else {}
-        out = fn(vertices, _template().faces, operator, k, **kw)
+    # one solver per worker process and (operator, k): the bodies a worker receives share the
+    # template's topology, symbolic factorisation and the previous body's spectrum (slice shifts)
+    key = (operator, int(k))
+    if key not in _SPECTRUM_SOLVERS:
+        _SPECTRUM_SOLVERS[key] = PopulationSolver(_template().faces, operator, int(k), n_jobs=1)
+    try:
+        out = _SPECTRUM_SOLVERS[key].solve(vertices)
+    except ValueError:  # e.g. degenerate triangles: the full path repairs (with a warning) or refuses
+        out = spectrum(vertices, _template().faces, operator, k, n_jobs=1)
     seconds = time.perf_counter() - t0
-    if isinstance(out, dict):
-        ev = out.get("eigenvalues")
-        extra = {k2: v for k2, v in out.items() if k2 != "eigenvalues"}
-    elif hasattr(out, "eigenvalues"):
-        ev = out.eigenvalues
-        extra = {k2: getattr(out, k2) for k2 in ("n_vertices", "n_components", "changes") if hasattr(out, k2)}
-    else:
-        ev, extra = out, {}
-    return jsonable({"operator": operator, "k": int(k), "eigenvalues": np.asarray(ev, dtype=float).ravel(),
+    extra = {name: getattr(out, name) for name in ("n_vertices", "n_components", "changes")}
+    return jsonable({"operator": operator, "k": int(k), "eigenvalues": np.asarray(out.eigenvalues, dtype=float).ravel(),
                      "seconds": round(seconds, 3), **extra})
 
 
