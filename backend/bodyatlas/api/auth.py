@@ -6,6 +6,11 @@ Writes (POST, PUT, PATCH, DELETE) need a valid key when `BODYATLAS_WRITE_REQUIRE
 is on; reads need one when `BODYATLAS_READ_REQUIRES_KEY` is on. Queries that only
 compute (a size recommendation) count as reads. The key goes in `X-API-Key` or
 `Authorization: Bearer`.
+
+Tenancy: a key sees, lists and deletes only what it created (datasets with their bodies,
+jobs, analyses, meshes; charts); an admin key (`keys create --admin`) sees everything.
+Another key's row answers 404, as a missing one does. Requests without a key (an open
+server) are one tenant: the rows created without a key, and those from before tenancy.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.settings import Settings, get_settings
 from bodyatlas.store.models import ApiKey, utcnow
-from bodyatlas.store.repositories import ApiKeyRepository
+from bodyatlas.store.repositories import ApiKeyRepository, Tenant
 
 SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
 _api_key_header = APIKeyHeader(name="X-API-Key", auto_error=False, description="an API key from `bodyatlas keys create`")
@@ -31,11 +36,11 @@ def hash_token(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
 
 
-def create_key(s: Session, name: str) -> tuple[ApiKey, str]:
-    """A new key; the token is returned once and never stored."""
+def create_key(s: Session, name: str, admin: bool = False) -> tuple[ApiKey, str]:
+    """A new key; the token is returned once and never stored. An admin key sees every tenant's data."""
     key_id = secrets.token_hex(4)
     token = f"ba_{key_id}_{secrets.token_urlsafe(32)}"
-    key = ApiKeyRepository(s).create(id=key_id, name=name, key_hash=hash_token(token))
+    key = ApiKeyRepository(s).create(id=key_id, name=name, key_hash=hash_token(token), admin=admin)
     return key, token
 
 
@@ -50,7 +55,13 @@ def revoke_key(s: Session, key_id: str) -> ApiKey:
 
 
 def verify_token(s: Session, token: str) -> str | None:
-    """The key id of a valid, unrevoked token, else None. Compares hashes in constant time.
+    """The key id of a valid, unrevoked token, else None. Compares hashes in constant time."""
+    key = verified_api_key(s, token)
+    return key.id if key is not None else None
+
+
+def verified_api_key(s: Session, token: str) -> ApiKey | None:
+    """The key of a valid, unrevoked token, else None. Compares hashes in constant time.
 
     Looked up in the store on every request (a primary-key read): a revoked key stops
     working with the next request, in every API process.
@@ -60,13 +71,14 @@ def verify_token(s: Session, token: str) -> str | None:
     key = ApiKeyRepository(s).get(parts[1]) if len(parts) == 3 and parts[0] == "ba" and len(parts[1]) <= 16 else None
     expected = key.key_hash if key is not None else "0" * 64
     ok = hmac.compare_digest(expected, digest) and key is not None and key.revoked_at is None
-    return key.id if ok else None
+    return key if ok else None
 
 
-def _verify_in_store(settings: Settings, token: str) -> str | None:
+def _verify_in_store(settings: Settings, token: str) -> tuple[str | None, bool]:
     s = _session(settings)
     try:
-        return verify_token(s, token)
+        key = verified_api_key(s, token)
+        return (key.id, bool(key.admin)) if key is not None else (None, False)
     finally:
         s.close()
 
@@ -78,8 +90,8 @@ async def verified_key(scope, settings: Settings, token: str) -> str | None:
         return cached[1]
     from starlette.concurrency import run_in_threadpool
 
-    key_id = await run_in_threadpool(_verify_in_store, settings, token)
-    scope["bodyatlas.key"] = (token, key_id)
+    key_id, admin = await run_in_threadpool(_verify_in_store, settings, token)
+    scope["bodyatlas.key"] = (token, key_id, admin)
     return key_id
 
 
@@ -138,3 +150,10 @@ async def authorize(request: Request, api_key: str | None = Depends(_api_key_hea
     if key_id is None:
         raise HTTPException(401, "the API key is not valid or has been revoked", headers={"WWW-Authenticate": "Bearer"})
     return key_id
+
+
+async def tenant(request: Request, key_id: str | None = Depends(authorize)) -> Tenant:
+    """Route dependency: whose rows this request sees (the key's own; an admin key's: all)."""
+    cached = request.scope.get("bodyatlas.key")
+    admin = bool(key_id is not None and cached is not None and cached[1] == key_id and cached[2])
+    return Tenant(key_id=key_id, admin=admin)

@@ -12,6 +12,7 @@ def register(sub) -> None:
     ks = p.add_subparsers(dest="keys_command", metavar="ACTION")
     c = ks.add_parser("create", help="create a key and print its token (shown once)")
     c.add_argument("--name", required=True, help="who or what the key is for")
+    c.add_argument("--admin", action="store_true", help="the key sees and deletes every key's datasets and charts")
     c.add_argument("--json", action="store_true")
     ls = ks.add_parser("list", help="list keys (ids, names, dates; never tokens)")
     ls.add_argument("--json", action="store_true")
@@ -31,7 +32,7 @@ def _session():
 
 
 def _row(k) -> dict:
-    return {"id": k.id, "name": k.name, "created_at": k.created_at.isoformat(),
+    return {"id": k.id, "name": k.name, "admin": bool(k.admin), "created_at": k.created_at.isoformat(),
             "revoked_at": k.revoked_at.isoformat() if k.revoked_at else None}
 
 
@@ -45,14 +46,15 @@ def run(args) -> int:
         if args.keys_command == "create":
             if not args.name.strip():
                 raise CommandError("--name must not be empty", code=2)
-            key, token = create_key(s, args.name.strip())
+            key, token = create_key(s, args.name.strip(), admin=args.admin)
             emit({**_row(key), "token": token}, args.json,
-                 human=f"{token}\n(key {key.id} for {key.name!r}: store the token now, it is not shown again; "
+                 human=f"{token}\n({'admin ' if key.admin else ''}key {key.id} for {key.name!r}: store the token now, "
+                       "it is not shown again; "
                        "send it as the X-API-Key header)")
         elif args.keys_command == "list":
             rows = [_row(k) for k in ApiKeyRepository(s).all()]
             emit({"keys": rows}, args.json,
-                 human="\n".join(f"{r['id']}  {r['name']}  created {r['created_at']}"
+                 human="\n".join(f"{r['id']}  {r['name']}{'  (admin)' if r['admin'] else ''}  created {r['created_at']}"
                                  + (f"  REVOKED {r['revoked_at']}" if r["revoked_at"] else "") for r in rows)
                  or "no API keys")
         else:

@@ -58,6 +58,8 @@ class Dataset(Base):
     spectrum_k: Mapped[int] = mapped_column(Integer, default=300)
     is_demo: Mapped[bool] = mapped_column(Boolean, default=False)
     meta: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # the API key that created it; None: created without a key (or before tenancy), the admin's
+    owner: Mapped[str | None] = mapped_column(String(16), nullable=True, index=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
@@ -85,6 +87,7 @@ class Body(Base):
     # Set when a batch task claims this body's stage (synthesis runs rows in batches).
     claimed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     claimed_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    owner: Mapped[str | None] = mapped_column(String(16), nullable=True)  # bodies without a dataset only
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
@@ -133,6 +136,7 @@ class SizeChartRow(Base):
     spec: Mapped[dict] = mapped_column(JSON)  # the chart JSON of the design contract
     dataset_id: Mapped[str | None] = mapped_column(String(32), nullable=True)  # optimised from
     version: Mapped[int] = mapped_column(Integer, default=1)
+    owner: Mapped[str | None] = mapped_column(String(16), nullable=True)  # None: its dataset's owner, else the admin's
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
@@ -142,6 +146,7 @@ class ApiKey(Base):
     id: Mapped[str] = mapped_column(String(16), primary_key=True)  # public prefix of the token
     name: Mapped[str] = mapped_column(String(200))
     key_hash: Mapped[str] = mapped_column(String(64))  # sha256 hex of the whole token
+    admin: Mapped[bool] = mapped_column(Boolean, default=False)  # sees and deletes every tenant's data
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     revoked_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     last_used_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from sqlalchemy import delete, func, select, update
+from dataclasses import dataclass
+
+from sqlalchemy import and_, case, delete, func, or_, select, true, update
 from sqlalchemy.orm import Session
 
 from bodyatlas.store.models import Analysis, ApiKey, Body, Dataset, Job, SizeChartRow, utcnow
@@ -11,14 +13,81 @@ TERMINAL_JOB_STATES = ("SUCCESS", "FAILURE", "REVOKED")
 TERMINAL_BODY_STATES = ("SUCCESS", "FAILURE", "CANCELLED")
 
 
+@dataclass(frozen=True)
+class Tenant:
+    """Whose rows a request sees: the API key's own, or every row (an admin key, or internal code).
+
+    `key_id` None is a request without a key (an open server: its single tenant), whose rows
+    have no owner; rows from before tenancy have none either: they are the admin's.
+    """
+
+    key_id: str | None = None
+    admin: bool = False
+
+    def owns(self, owner) -> object:
+        """SQL: `owner` (a column or expression) is this tenant's."""
+        if self.admin:
+            return true()
+        return owner.is_(None) if self.key_id is None else owner == self.key_id
+
+
+ADMIN = Tenant(admin=True)  # internal callers (worker, CLI, reaper): no filter
+
+
+def visible_dataset_ids(tenant: Tenant):
+    return select(Dataset.id).where(tenant.owns(Dataset.owner))
+
+
+def visible_datasets(tenant: Tenant):
+    return tenant.owns(Dataset.owner)
+
+
+def visible_bodies(tenant: Tenant):
+    """A body in a dataset is its dataset's owner's; a body without one (a demo body) has its own owner."""
+    if tenant.admin:
+        return true()
+    return or_(Body.dataset_id.in_(visible_dataset_ids(tenant)),
+               and_(Body.dataset_id.is_(None), tenant.owns(Body.owner)))
+
+
+def visible_jobs(tenant: Tenant):
+    """A job is its dataset's owner's, or (no dataset: a demo body's job) its body's owner's."""
+    if tenant.admin:
+        return true()
+    own_loose_bodies = select(Body.id).where(Body.dataset_id.is_(None), tenant.owns(Body.owner))
+    return or_(Job.dataset_id.in_(visible_dataset_ids(tenant)),
+               and_(Job.dataset_id.is_(None), Job.body_id.in_(own_loose_bodies)))
+
+
+def visible_analyses(tenant: Tenant):
+    return true() if tenant.admin else Analysis.dataset_id.in_(visible_dataset_ids(tenant))
+
+
+def chart_owner():
+    """A stored chart's owner: its own, else (optimised by the worker) its dataset's; neither: the admin's."""
+    of_dataset = select(Dataset.owner).where(Dataset.id == SizeChartRow.dataset_id).scalar_subquery()
+    return case((SizeChartRow.owner.is_not(None), SizeChartRow.owner), else_=of_dataset)
+
+
+def visible_charts(tenant: Tenant):
+    return true() if tenant.admin else tenant.owns(chart_owner())
+
+
 class _Repo:
     model = None
+    visible = None  # Tenant -> SQL clause of the rows it sees
 
     def __init__(self, session: Session):
         self.s = session
 
     def get(self, id_: str):
         return self.s.get(self.model, id_)
+
+    def get_visible(self, id_: str, tenant: Tenant):
+        """The row if `tenant` may see it, else None (as if it did not exist)."""
+        if tenant.admin:
+            return self.get(id_)
+        return self.s.scalars(select(self.model).where(self.model.id == id_, type(self).visible(tenant))).first()
 
     def create(self, **fields):
         obj = self.model(**fields)
@@ -41,9 +110,11 @@ class _Repo:
 
 class DatasetRepository(_Repo):
     model = Dataset
+    visible = staticmethod(visible_datasets)
 
-    def page(self, limit: int = 50, offset: int = 0):
-        return self._page(select(Dataset).order_by(Dataset.created_at.desc()), limit, offset)
+    def page(self, limit: int = 50, offset: int = 0, tenant: Tenant = ADMIN):
+        return self._page(select(Dataset).where(visible_datasets(tenant)).order_by(Dataset.created_at.desc()),
+                          limit, offset)
 
     def find_demo(self) -> Dataset | None:
         return self.s.scalars(select(Dataset).where(Dataset.is_demo.is_(True)).limit(1)).first()
@@ -64,10 +135,11 @@ class DatasetRepository(_Repo):
 
 class BodyRepository(_Repo):
     model = Body
+    visible = staticmethod(visible_bodies)
 
     def page(self, dataset_id: str | None = None, state: str | None = None, source: str | None = None,
-             limit: int = 100, offset: int = 0):
-        q = select(Body).order_by(Body.created_at, Body.id)
+             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
+        q = select(Body).where(visible_bodies(tenant)).order_by(Body.created_at, Body.id)
         if dataset_id:
             q = q.where(Body.dataset_id == dataset_id)
         if state:
@@ -130,13 +202,14 @@ def erase_unreferenced(s: Session, keys: set[str], blobs) -> int:
 
 class JobRepository(_Repo):
     model = Job
+    visible = staticmethod(visible_jobs)
 
     def create(self, kind: str, **fields) -> Job:
         return super().create(kind=kind, **fields)
 
     def page(self, dataset_id: str | None = None, state: str | None = None, kind: str | None = None,
-             limit: int = 100, offset: int = 0):
-        q = select(Job).order_by(Job.created_at.desc(), Job.id)
+             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
+        q = select(Job).where(visible_jobs(tenant)).order_by(Job.created_at.desc(), Job.id)
         if dataset_id:
             q = q.where(Job.dataset_id == dataset_id)
         if state:
@@ -185,6 +258,7 @@ class JobRepository(_Repo):
 
 class AnalysisRepository(_Repo):
     model = Analysis
+    visible = staticmethod(visible_analyses)
 
     def page(self, dataset_id: str, limit: int = 50, offset: int = 0):
         return self._page(select(Analysis).where(Analysis.dataset_id == dataset_id)
@@ -197,9 +271,11 @@ class AnalysisRepository(_Repo):
 
 class SizeChartRepository(_Repo):
     model = SizeChartRow
+    visible = staticmethod(visible_charts)
 
-    def page(self, limit: int = 100, offset: int = 0):
-        return self._page(select(SizeChartRow).order_by(SizeChartRow.created_at), limit, offset)
+    def page(self, limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
+        return self._page(select(SizeChartRow).where(visible_charts(tenant)).order_by(SizeChartRow.created_at),
+                          limit, offset)
 
     def delete(self, chart_id: str) -> None:
         self.s.execute(delete(SizeChartRow).where(SizeChartRow.id == chart_id))

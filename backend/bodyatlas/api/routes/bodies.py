@@ -3,6 +3,7 @@
 from fastapi import APIRouter, Depends, Query, Response
 from sqlalchemy.orm import Session
 
+from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
 from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, InertiaOut, MeasurementsOut,
                                    Page, QueuedBody, SpectrumOut, Unit)
@@ -10,7 +11,7 @@ from bodyatlas.api.services import bodies as service
 from bodyatlas.api.services import inertia as inertia_service
 from bodyatlas.body.export import MEDIA_TYPES
 from bodyatlas.store.blobs import FolderBlobStore
-from bodyatlas.store.repositories import BodyRepository, JobRepository
+from bodyatlas.store.repositories import BodyRepository, JobRepository, Tenant
 
 router = APIRouter(prefix="/bodies", tags=["bodies"], responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}})
 
@@ -20,19 +21,22 @@ Density = Query("dempster", max_length=40, description="`dempster` (Dempster's 1
 
 @router.get("", response_model=Page[BodyOut])
 def list_bodies(dataset_id: str | None = None, state: str | None = None, source: str | None = None,
-                page: PageParams = Depends(page_params), s: Session = Depends(db_session)):
+                page: PageParams = Depends(page_params), s: Session = Depends(db_session),
+                t: Tenant = Depends(tenant)):
+    """The key's bodies (an admin key's: all), optionally of one dataset, state or source."""
     items, total = BodyRepository(s).page(dataset_id, state=state, source=source, limit=page.limit,
-                                          offset=page.offset)
+                                          offset=page.offset, tenant=t)
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 
 @router.post("/demo", response_model=QueuedBody, status_code=202)
-def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session)):
+def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session),
+                    t: Tenant = Depends(tenant)):
     """Queue the generation of one plausible adult body with the body model."""
     from bodyatlas.worker.tasks import generate_demo_body
 
     req = req or DemoBodyRequest()
-    body = BodyRepository(s).create(source="demo", state="PENDING")
+    body = BodyRepository(s).create(source="demo", state="PENDING", owner=t.key_id)
     job = JobRepository(s).create("generate_demo_body", body_id=body.id, task_ids=None)
     JobRepository(s).update(job.id, task_ids=[job.id])
     generate_demo_body.apply_async(args=[job.id, body.id, req.seed], task_id=job.id)
@@ -40,26 +44,26 @@ def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_
 
 
 @router.get("/{body_id}", response_model=BodyOut)
-def get_body(body_id: str, s: Session = Depends(db_session)):
-    return BodyOut.of(service.get_body(s, body_id))
+def get_body(body_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    return BodyOut.of(service.get_body(s, body_id, t))
 
 
 @router.get("/{body_id}/measurements", response_model=MeasurementsOut)
-def body_measurements(body_id: str, unit: Unit = "mm", s: Session = Depends(db_session)):
+def body_measurements(body_id: str, unit: Unit = "mm", s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """The body's canonical measurements (and the row's targets, for a synthesised body)."""
-    return service.measurements(service.get_body(s, body_id), unit)
+    return service.measurements(service.get_body(s, body_id, t), unit)
 
 
 @router.get("/{body_id}/report")
-def body_report(body_id: str, s: Session = Depends(db_session)) -> dict:
+def body_report(body_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)) -> dict:
     """The fit report of a scan (residuals in mm, coverage, quality flag), or the synthesis check of a row."""
-    return service.report(service.get_body(s, body_id))
+    return service.report(service.get_body(s, body_id, t))
 
 
 @router.get("/{body_id}/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}})
 def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="GLB only: add the inertial model"),
               density: str = Density, s: Session = Depends(db_session),
-              blobs: FolderBlobStore = Depends(blob_store)) -> Response:
+              blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
     """The body in template topology: glb (Y up, m), ply or obj (Z up, mm).
 
     With `inertia=true` (GLB only) the glTF scene's `extras` hold `bodyatlas_inertia`: the
@@ -68,20 +72,21 @@ def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="
     shows them as `gltf.scene.userData`. The first such request computes the inertia
     (about a second); without `inertia` the GLB is as fast as before.
     """
-    body = service.get_body(s, body_id)
+    body = service.get_body(s, body_id, t)
     data = service.mesh_bytes(body, fmt, blobs, inertia_density=density if inertia else None)
     return Response(data, media_type=MEDIA_TYPES[fmt], headers={
         "Content-Disposition": f'attachment; filename="{body_id}.{fmt}"', "Cache-Control": "private, max-age=3600"})
 
 
 @router.get("/{body_id}/spectrum", response_model=SpectrumOut)
-def body_spectrum(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store)):
-    return service.spectrum(service.get_body(s, body_id), blobs)
+def body_spectrum(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store),
+                  t: Tenant = Depends(tenant)):
+    return service.spectrum(service.get_body(s, body_id, t), blobs)
 
 
 @router.get("/{body_id}/inertia", response_model=InertiaOut)
 def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Session = Depends(db_session),
-                 blobs: FolderBlobStore = Depends(blob_store)):
+                 blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)):
     """Segment masses, centres of mass and inertia tensors of the body's 14 segments, and of the whole body.
 
     Lengths (`com_<unit>`, frame origins, joint centres) in `unit` (default mm), body frame
@@ -89,23 +94,23 @@ def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Ses
     from the mesh on the first request (about a second), then served from the blob store.
     409 while the body has no mesh; 422 for a bad density or a mesh that cannot be segmented.
     """
-    return inertia_service.inertia(service.get_body(s, body_id), density, unit, blobs)
+    return inertia_service.inertia(service.get_body(s, body_id, t), density, unit, blobs)
 
 
 @router.get("/{body_id}/inertia.xml", response_class=Response,
             responses={200: {"content": {"application/xml": {}}, "description": "a MuJoCo MJCF file"}})
 def body_inertia_mjcf(body_id: str, density: str = Density, s: Session = Depends(db_session),
-                      blobs: FolderBlobStore = Depends(blob_store)) -> Response:
+                      blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
     """The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
     the joint centres) with their masses and full inertia tensors; metres, Z up."""
-    xml = inertia_service.mjcf(service.get_body(s, body_id), density, blobs)
+    xml = inertia_service.mjcf(service.get_body(s, body_id, t), density, blobs)
     return Response(xml, media_type="application/xml",
                     headers={"Content-Disposition": f'attachment; filename="{body_id}.mjcf.xml"'})
 
 
 @router.post("/{body_id}/enrich", response_model=QueuedBody, status_code=202,
              responses={422: {"model": ErrorOut}, 503: {"model": ErrorOut}})
-def enrich_body(body_id: str, req: EnrichRequest, s: Session = Depends(db_session)):
+def enrich_body(body_id: str, req: EnrichRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """A new body: this one moved along its population's measurement directions (e.g. waist +50 mm)."""
-    new, job = service.enrich(s, service.get_body(s, body_id), req)
+    new, job = service.enrich(s, service.get_body(s, body_id, t), req)
     return QueuedBody(job=job, body=BodyOut.of(new))

@@ -3,28 +3,31 @@
 from fastapi import APIRouter, Depends, Query
 from sqlalchemy.orm import Session
 
+from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, db_session, page_params
 from bodyatlas.api.schemas import ErrorOut, JobOut, Page
 from bodyatlas.api.services import jobs as service
-from bodyatlas.store.repositories import JobRepository
+from bodyatlas.store.repositories import JobRepository, Tenant
 
 router = APIRouter(prefix="/jobs", tags=["jobs"], responses={404: {"model": ErrorOut}})
 
 
 @router.get("", response_model=Page[JobOut])
 def list_jobs(dataset_id: str | None = Query(None), state: str | None = Query(None), kind: str | None = Query(None),
-              page: PageParams = Depends(page_params), s: Session = Depends(db_session)):
-    """Jobs, newest first, optionally of one dataset, state or kind."""
-    items, total = JobRepository(s).page(dataset_id, state=state, kind=kind, limit=page.limit, offset=page.offset)
+              page: PageParams = Depends(page_params), s: Session = Depends(db_session),
+              t: Tenant = Depends(tenant)):
+    """The key's jobs (an admin key's: all), newest first, optionally of one dataset, state or kind."""
+    items, total = JobRepository(s).page(dataset_id, state=state, kind=kind, limit=page.limit, offset=page.offset,
+                                         tenant=t)
     return Page(items=items, total=total, limit=page.limit, offset=page.offset)
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(job_id: str, s: Session = Depends(db_session)):
-    return service.get_job(s, job_id)
+def get_job(job_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    return service.get_job(s, job_id, t)
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut, responses={409: {"model": ErrorOut}})
-def cancel_job(job_id: str, s: Session = Depends(db_session)):
+def cancel_job(job_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Cancel a job: queued stages are revoked, a running stage's result is discarded."""
-    return service.cancel_job(s, job_id)
+    return service.cancel_job(s, job_id, t)

@@ -3,12 +3,14 @@
 from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from sqlalchemy.orm import Session
 
+from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import blob_store, db_session, settings_dep
 from bodyatlas.api.schemas import ErrorOut, MeasurementUploadOut, ScanUploadOut, SyntheticOut, SyntheticRequest, Unit
 from bodyatlas.api.services import datasets as datasets_service
 from bodyatlas.api.services import uploads as service
 from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import FolderBlobStore
+from bodyatlas.store.repositories import Tenant
 
 router = APIRouter(prefix="/datasets", tags=["uploads"],
                    responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}, 422: {"model": ErrorOut}})
@@ -20,13 +22,13 @@ def upload_scans(dataset_id: str, files: list[UploadFile] = File(..., descriptio
                  gender: str | None = Form(None, description="male | female, for every scan of this upload"),
                  unit: str = Form("auto", description="auto | mm | cm | m | in"),
                  s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store),
-                 settings: Settings = Depends(settings_dep)):
+                 settings: Settings = Depends(settings_dep), t: Tenant = Depends(tenant)):
     """Store each scan in the blob store (streamed) and queue its fit -> measure -> spectrum chain."""
     if gender not in (None, "", "male", "female"):
         raise ValueError(f"gender must be male or female, got {gender!r}")
     if unit not in ("auto", "mm", "cm", "m", "in"):
         raise ValueError(f"unit must be auto, mm, cm, m or in, got {unit!r}")
-    ds = datasets_service.get_dataset(s, dataset_id)
+    ds = datasets_service.get_dataset(s, dataset_id, t)
     return service.upload_scans(s, ds, [(f.filename, f.file) for f in files], blobs, settings,
                                 gender=gender or None, unit=unit)
 
@@ -39,14 +41,15 @@ def upload_scans(dataset_id: str, files: list[UploadFile] = File(..., descriptio
 async def upload_measurements(dataset_id: str, request: Request,
                               unit: Unit | None = Query(None, description="unit of a canonical-name CSV without a "
                                                                            "unit column"),
-                              s: Session = Depends(db_session), settings: Settings = Depends(settings_dep)):
+                              s: Session = Depends(db_session), settings: Settings = Depends(settings_dep),
+                              t: Tenant = Depends(tenant)):
     """A measurement CSV (ANSUR II layout, or canonical names with a unit) as the body or as a `file` form field.
 
     Answers a report per row: accepted (with its body and job) or the reason it was skipped.
     """
     from starlette.concurrency import run_in_threadpool
 
-    ds = await run_in_threadpool(datasets_service.get_dataset, s, dataset_id)  # a store read: off the event loop
+    ds = await run_in_threadpool(datasets_service.get_dataset, s, dataset_id, t)  # a store read: off the event loop
     ctype = request.headers.get("content-type", "")
     limit = settings.max_upload_mb * 1_000_000
     if ctype.startswith("multipart/form-data"):
@@ -69,7 +72,8 @@ async def upload_measurements(dataset_id: str, request: Request,
 
 @router.post("/{dataset_id}/synthetic", response_model=SyntheticOut, status_code=202,
              responses={503: {"model": ErrorOut}})
-def upload_synthetic(dataset_id: str, req: SyntheticRequest, s: Session = Depends(db_session)):
+def upload_synthetic(dataset_id: str, req: SyntheticRequest, s: Session = Depends(db_session),
+                     t: Tenant = Depends(tenant)):
     """Draw n adults from the demo distribution (reproducible by seed) and queue their pipelines."""
-    ds = datasets_service.get_dataset(s, dataset_id)
+    ds = datasets_service.get_dataset(s, dataset_id, t)
     return service.upload_synthetic(s, ds, req.n, req.seed, analyse=req.analyse)

@@ -9,7 +9,7 @@ from bodyatlas.api.services import Conflict, NotFound, require_core
 from bodyatlas.api.services.datasets import queue
 from bodyatlas.api.services.uploads import queue_analysis_rows
 from bodyatlas.store.models import Analysis, Dataset
-from bodyatlas.store.repositories import AnalysisRepository, DatasetRepository
+from bodyatlas.store.repositories import AnalysisRepository, DatasetRepository, Tenant
 
 
 # The map parameters a request may set, with their bounds: what keeps one analysis within
@@ -98,8 +98,8 @@ def analysis_out(s: Session, a: Analysis) -> AnalysisOut:
     return AnalysisOut.of(a, s.get(Job, a.job_id) if a.job_id else None)
 
 
-def get_analysis(s: Session, analysis_id: str) -> Analysis:
-    a = AnalysisRepository(s).get(analysis_id)
+def get_analysis(s: Session, analysis_id: str, tenant: Tenant) -> Analysis:
+    a = AnalysisRepository(s).get_visible(analysis_id, tenant)
     if a is None:
         raise NotFound(f"no analysis {analysis_id!r}")
     return a

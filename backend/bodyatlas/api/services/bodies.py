@@ -10,12 +10,13 @@ from bodyatlas.api.schemas import EnrichRequest, MeasurementsOut, SpectrumOut
 from bodyatlas.api.services import Conflict, NotFound, require_core
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Body, Job
-from bodyatlas.store.repositories import BodyRepository
+from bodyatlas.store.repositories import BodyRepository, Tenant
 from bodyatlas.units import MM_PER_UNIT
 
 
-def get_body(s: Session, body_id: str) -> Body:
-    body = BodyRepository(s).get(body_id)
+def get_body(s: Session, body_id: str, tenant: Tenant) -> Body:
+    """The body if `tenant` may see it (its dataset's, or its own without one), else 404."""
+    body = BodyRepository(s).get_visible(body_id, tenant)
     if body is None:
         raise NotFound(f"no body {body_id!r}")
     return body

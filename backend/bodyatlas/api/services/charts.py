@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from bodyatlas.api.schemas import EvaluateRequest, OptimizeRequest, RecommendRequest, SizeChartOut
 from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.store.models import Body, Job, SizeChartRow, utcnow
-from bodyatlas.store.repositories import SizeChartRepository
+from bodyatlas.store.repositories import SizeChartRepository, Tenant
 
 _CACHE_SECONDS = 2.0  # another process's edit of a chart is seen within this
 _cache: dict[str, tuple[float, int, object]] = {}
@@ -40,33 +40,43 @@ def chart_out(chart_id: str, chart, row: SizeChartRow | None = None) -> SizeChar
                         created_at=row.created_at if row else None, updated_at=row.updated_at if row else None)
 
 
-def load_chart(s: Session, chart_id: str):
-    """(compiled SizeChart, row or None for a built-in)."""
+def load_chart(s: Session, chart_id: str, tenant: Tenant):
+    """(compiled SizeChart, row or None for a built-in). Built-ins are everyone's; a stored chart is its owner's."""
     from bodyatlas.sizing.io import builtin_chart, chart_from_dict
 
     if chart_id in builtin_names():
         return builtin_chart(chart_id), None
-    row = SizeChartRepository(s).get(chart_id)
+    row = SizeChartRepository(s).get_visible(chart_id, tenant)
     if row is None:
         raise NotFound(f"no size chart {chart_id!r} (built-in: {', '.join(builtin_names())})")
     return chart_from_dict(row.spec), row
 
 
-def cached_chart(s_factory, chart_id: str):
-    """The compiled chart, from the process cache when fresh (for the recommend path)."""
+def cached_chart(s_factory, chart_id: str, tenant: Tenant):
+    """The compiled chart, from the process cache when fresh (for the recommend path).
+
+    Cached per chart with its owner: a hit is served only to a tenant that owns that owner's rows.
+    """
     now = time.monotonic()
     with _lock:
         hit = _cache.get(chart_id)
-    if hit and hit[0] > now:
+    if hit and hit[0] > now and (tenant.admin or hit[3] == ("", None) or hit[3] == ("key", tenant.key_id)):
         return hit[2]
     s = s_factory()
     try:
-        chart, row = load_chart(s, chart_id)
+        chart, row = load_chart(s, chart_id, tenant)
+        owner = ("", None) if row is None else ("key", _effective_owner(s, row))
     finally:
         s.close()
     with _lock:
-        _cache[chart_id] = (now + _CACHE_SECONDS, row.version if row else 0, chart)
+        _cache[chart_id] = (now + _CACHE_SECONDS, row.version if row else 0, chart, owner)
     return chart
+
+
+def _effective_owner(s: Session, row: SizeChartRow) -> str | None:
+    from bodyatlas.store.repositories import chart_owner
+
+    return s.scalar(select(chart_owner()).where(SizeChartRow.id == row.id))
 
 
 def _forget(chart_id: str) -> None:
@@ -74,38 +84,39 @@ def _forget(chart_id: str) -> None:
         _cache.pop(chart_id, None)
 
 
-def list_charts(s: Session, limit: int, offset: int) -> tuple[list[SizeChartOut], int]:
+def list_charts(s: Session, limit: int, offset: int, tenant: Tenant) -> tuple[list[SizeChartOut], int]:
     from bodyatlas.sizing.io import builtin_chart, chart_from_dict
 
     builtins = [chart_out(n, builtin_chart(n)) for n in builtin_names()]
-    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0)
+    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0, tenant=tenant)
     stored = [chart_out(r.id, chart_from_dict(r.spec), r) for r in rows]
     everything = builtins + stored
     return everything[offset: offset + limit], len(everything)
 
 
-def create_chart(s: Session, spec: dict, dataset_id: str | None = None) -> SizeChartOut:
+def create_chart(s: Session, spec: dict, dataset_id: str | None = None, owner: str | None = None) -> SizeChartOut:
     from bodyatlas.sizing.io import chart_from_dict
 
     chart = chart_from_dict(spec)  # validates: ValueError -> 422 with the reason
-    row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict(), dataset_id=dataset_id)
+    row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict(), dataset_id=dataset_id, owner=owner)
     return chart_out(row.id, chart, row)
 
 
-def create_chart_csv(s: Session, text: str, unit: str | None, name: str | None) -> SizeChartOut:
+def create_chart_csv(s: Session, text: str, unit: str | None, name: str | None,
+                     owner: str | None = None) -> SizeChartOut:
     from bodyatlas.sizing.io import chart_from_csv
 
     chart = chart_from_csv(text, unit=unit, name=name)
-    row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict())
+    row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict(), owner=owner)
     return chart_out(row.id, chart, row)
 
 
-def replace_chart(s: Session, chart_id: str, spec: dict) -> SizeChartOut:
+def replace_chart(s: Session, chart_id: str, spec: dict, tenant: Tenant) -> SizeChartOut:
     from bodyatlas.sizing.io import chart_from_dict
 
     if chart_id in builtin_names():
         raise Conflict(f"{chart_id} is a built-in chart and cannot be changed: create a copy instead")
-    _, row = load_chart(s, chart_id)
+    _, row = load_chart(s, chart_id, tenant)
     chart = chart_from_dict(spec)
     SizeChartRepository(s).update(chart_id, name=chart.name, spec=chart.to_dict(), version=row.version + 1,
                                   updated_at=utcnow())
@@ -113,18 +124,18 @@ def replace_chart(s: Session, chart_id: str, spec: dict) -> SizeChartOut:
     return chart_out(chart_id, chart, SizeChartRepository(s).get(chart_id))
 
 
-def delete_chart(s: Session, chart_id: str) -> None:
+def delete_chart(s: Session, chart_id: str, tenant: Tenant) -> None:
     if chart_id in builtin_names():
         raise Conflict(f"{chart_id} is a built-in chart and cannot be deleted")
-    load_chart(s, chart_id)
+    load_chart(s, chart_id, tenant)
     SizeChartRepository(s).delete(chart_id)
     _forget(chart_id)
 
 
-def chart_csv(s: Session, chart_id: str, unit: str | None) -> str:
+def chart_csv(s: Session, chart_id: str, unit: str | None, tenant: Tenant) -> str:
     from bodyatlas.sizing.io import chart_to_csv
 
-    chart, _ = load_chart(s, chart_id)
+    chart, _ = load_chart(s, chart_id, tenant)
     return chart_to_csv(chart, unit=unit)
 
 
@@ -142,13 +153,13 @@ def dataset_population(s: Session, dataset_id: str, dims, gender: str | None = N
     return [b.id for b in rows], X, [b.gender for b in rows]
 
 
-def evaluate(s: Session, chart_id: str, req: EvaluateRequest) -> dict:
+def evaluate(s: Session, chart_id: str, req: EvaluateRequest, tenant: Tenant) -> dict:
     from bodyatlas.sizing.evaluate import evaluate_chart
 
     from bodyatlas.api.services.datasets import get_dataset
 
-    get_dataset(s, req.dataset_id)
-    chart, _ = load_chart(s, chart_id)
+    get_dataset(s, req.dataset_id, tenant)
+    chart, _ = load_chart(s, chart_id, tenant)
     ids, X, genders = dataset_population(s, req.dataset_id, chart.dims, req.gender)
     ev = evaluate_chart(chart, X, strict=req.strict, genders=genders)
     out = ev.to_dict()
@@ -159,12 +170,13 @@ def evaluate(s: Session, chart_id: str, req: EvaluateRequest) -> dict:
     return out
 
 
-def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
+def queue_optimize(s: Session, req: OptimizeRequest, tenant: Tenant) -> Job:
+    """The job (and the chart it stores) is the dataset's owner's."""
     from bodyatlas.api.services.datasets import get_dataset
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS
     from bodyatlas.worker.tasks import optimize_chart
 
-    get_dataset(s, req.dataset_id)
+    get_dataset(s, req.dataset_id, tenant)
     unknown = [d for d in req.dims if d not in CANONICAL_MEASUREMENTS]
     if unknown:
         raise ValueError(f"unknown dim {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")
@@ -182,17 +194,19 @@ def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
     return job
 
 
-def recommend(s_factory, chart_id: str, req: RecommendRequest) -> dict:
+def recommend(s_factory, chart_id: str, req: RecommendRequest, tenant: Tenant) -> dict:
     from bodyatlas.sizing.recommend import recommend as recommend_size
     from bodyatlas.units import MM_PER_UNIT
 
-    chart = cached_chart(s_factory, chart_id)
+    chart = cached_chart(s_factory, chart_id, tenant)
     if (req.measurements is None) == (req.body_id is None):
         raise ValueError("give either measurements (with a unit) or a body_id")
     if req.body_id is not None:
         s = s_factory()
         try:
-            body = s.get(Body, req.body_id)
+            from bodyatlas.store.repositories import BodyRepository
+
+            body = BodyRepository(s).get_visible(req.body_id, tenant)
         finally:
             s.close()
         if body is None:

@@ -9,11 +9,12 @@ from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.settings import Settings
 from bodyatlas.store.models import Body, Dataset, new_id
 from bodyatlas.store.repositories import (TERMINAL_BODY_STATES, AnalysisRepository, BodyRepository,
-                                          DatasetRepository, JobRepository, erase_unreferenced)
+                                          DatasetRepository, JobRepository, Tenant, erase_unreferenced)
 
 
-def get_dataset(s: Session, dataset_id: str) -> Dataset:
-    ds = DatasetRepository(s).get(dataset_id)
+def get_dataset(s: Session, dataset_id: str, tenant: Tenant) -> Dataset:
+    """The dataset if `tenant` may see it; another key's answers 404 like a missing one (no existence leak)."""
+    ds = DatasetRepository(s).get_visible(dataset_id, tenant)
     if ds is None:
         raise NotFound(f"no dataset {dataset_id!r}")
     return ds
@@ -31,8 +32,9 @@ def dataset_out(s: Session, ds: Dataset) -> DatasetOut:
     return out
 
 
-def create_dataset(s: Session, req: DatasetCreate, settings: Settings, is_demo: bool = False) -> Dataset:
-    return DatasetRepository(s).create(
+def create_dataset(s: Session, req: DatasetCreate, settings: Settings, is_demo: bool = False,
+                   owner: str | None = None) -> Dataset:
+    return DatasetRepository(s).create(owner=owner,
         name=req.name.strip(), kind=req.kind, description=req.description,
         spectrum_operator=req.spectrum_operator or settings.spectrum_operator,
         spectrum_k=req.spectrum_k or settings.spectrum_k, is_demo=is_demo)
@@ -43,13 +45,13 @@ def require_kind(ds: Dataset, kind: str) -> None:
         raise Conflict(f"dataset {ds.id} holds {ds.kind}; create a dataset of kind {kind!r} for this upload")
 
 
-def delete_dataset(s: Session, dataset_id: str, blobs=None) -> int:
+def delete_dataset(s: Session, dataset_id: str, tenant: Tenant, blobs=None) -> int:
     """Delete the dataset's rows, then erase every blob (scan, mesh, spectrum) no other row uses.
 
     Returns the number of blobs erased. A task of the dataset still running when it is
     deleted erases what it stores itself (`worker.tasks.run_stage`).
     """
-    get_dataset(s, dataset_id)
+    get_dataset(s, dataset_id, tenant)
     jobs = JobRepository(s).revoke_dataset(dataset_id)
     _revoke_tasks(jobs)
     keys = BodyRepository(s).blob_keys(dataset_id)

@@ -6,19 +6,19 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.store.models import Job
-from bodyatlas.store.repositories import TERMINAL_JOB_STATES, BodyRepository, JobRepository
+from bodyatlas.store.repositories import TERMINAL_JOB_STATES, BodyRepository, JobRepository, Tenant
 
 
-def get_job(s: Session, job_id: str) -> Job:
-    job = JobRepository(s).get(job_id)
+def get_job(s: Session, job_id: str, tenant: Tenant) -> Job:
+    job = JobRepository(s).get_visible(job_id, tenant)
     if job is None:
         raise NotFound(f"no job {job_id!r}")
     return job
 
 
-def cancel_job(s: Session, job_id: str) -> Job:
+def cancel_job(s: Session, job_id: str, tenant: Tenant) -> Job:
     """Mark the job REVOKED, revoke its queued tasks; a running stage stops at its next check."""
-    job = get_job(s, job_id)
+    job = get_job(s, job_id, tenant)
     if job.state in TERMINAL_JOB_STATES:
         raise Conflict(f"job {job_id} has already finished ({job.state})")
     JobRepository(s).update(job_id, state="REVOKED", message="cancelled")
