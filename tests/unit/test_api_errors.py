@@ -100,3 +100,49 @@ def test_chart_optimisation_widths_must_be_finite(app):
         assert r.status_code == 422 and "finite" in r.json()["detail"], r.text
 
     _run(app, go)
+
+
+def _store_rows(*rows):
+    from bodyatlas.settings import get_settings
+    from bodyatlas.store.db import session_factory
+
+    s = session_factory(get_settings().resolved_database_url)()
+    try:
+        s.add_all(rows)
+        s.commit()
+    finally:
+        s.close()
+
+
+def test_an_internal_value_error_in_a_service_is_a_500_with_its_traceback_logged_not_a_422(app, caplog):
+    """Stored rows that no longer parse are faults of the store, not of the request: the service's own
+    `float(...)` on a stored measurement and the chart parser's `raise` on a stored spec both raise
+    ValueError inside BodyAtlas code; only a `raise` about the request's input is a 422."""
+    from bodyatlas.store.models import Body, SizeChartRow
+
+    _store_rows(Body(id="b" * 32, source="row", state="SUCCESS", measurements={"stature": "1750 mm"}),
+                SizeChartRow(id="c" * 32, name="old", spec={**EVIL, "sizes": [{"label": "S", "ranges": {
+                    "chest_girth": [34, 30]}}]}))
+
+    async def go(c):
+        for path in (f"/api/v1/bodies/{'b' * 32}/measurements", f"/api/v1/size-charts/{'c' * 32}"):
+            caplog.clear()
+            r = await c.get(path)
+            assert r.status_code == 500, (path, r.text)
+            assert r.json()["detail"].startswith("internal error (") and "see the server log" in r.json()["detail"]
+            assert "1750 mm" not in r.text and "34" not in r.text  # no internals in the answer
+            logged = [rec for rec in caplog.records if rec.exc_info]
+            assert logged and logged[0].exc_info[0] in (ValueError, RuntimeError), path  # the traceback is logged
+        # the same parser on the request's own input is an input error: 422 with its sentence
+        bad = {**EVIL, "sizes": [{"label": "S", "ranges": {"chest_girth": [34, 30]}}]}
+        r = await c.post("/api/v1/size-charts", json=bad)
+        assert r.status_code == 422 and "chest_girth" in r.json()["detail"], r.text
+        r = await c.get("/api/v1/bodies/missing/measurements", params={"unit": "furlong"})
+        assert r.status_code == 422, r.text
+
+    async def main():  # the app's 500 handler answers, then re-raises to the server (which logs it): don't re-raise
+        transport = httpx.ASGITransport(app=app, raise_app_exceptions=False)
+        async with httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1") as c:
+            await go(c)
+
+    asyncio.run(main())

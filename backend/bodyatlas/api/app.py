@@ -1,13 +1,18 @@
 """The FastAPI application: routers under /api/v1, the built frontend at /.
 
 Errors are always `{"detail": "..."}`: a service's NotFound/Conflict/... keep their
-status, a core ValueError (bad input the core rejected) becomes 422 with its message,
-a part of the core not built yet is 503, and nothing the user sends gives a 500.
+status, a ValueError raised by BodyAtlas's own `raise` (bad input the core rejected, with
+a sentence) becomes 422 with its message, any other error (a library's or a builtin's
+ValueError, a KeyError, a stored row that no longer parses) is a 500 "internal error"
+with its traceback in the log, a part of the core not built yet is 503, and nothing the
+user sends gives a 500.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dis
+import functools
 import logging
 from pathlib import Path
 
@@ -54,18 +59,31 @@ _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
 def raised_by_bodyatlas(exc: BaseException) -> bool:
-    """True when the innermost Python frame that raised `exc` is BodyAtlas code.
+    """True when `exc` was raised by a `raise` statement of BodyAtlas code: a sentence about the input.
 
-    BodyAtlas raises ValueError with a sentence for bad input (the core's convention); a
-    ValueError thrown from inside a library is not a statement about the input and must
-    not pass for one (422): it is an internal error (500).
+    BodyAtlas raises ValueError with a sentence for bad input (the core's convention). A
+    ValueError thrown inside a library (numpy, scipy, a driver), or by a builtin our code
+    called (`float("x")` on a stored value, an unpacking that does not fit) is not a
+    statement about the request's input and must not pass for one (422): it is an
+    internal error (500).
     """
     tb, last = exc.__traceback__, None
     while tb is not None:
         last, tb = tb, tb.tb_next
     if last is None:
         return True  # raised without a traceback: constructed and raised by our own code
-    return Path(last.tb_frame.f_code.co_filename).resolve().is_relative_to(_PACKAGE_DIR)
+    code = last.tb_frame.f_code
+    if not Path(code.co_filename).resolve().is_relative_to(_PACKAGE_DIR):
+        return False
+    return _opname_at(code, last.tb_lasti) == "RAISE_VARARGS"
+
+
+@functools.lru_cache(maxsize=4096)
+def _opname_at(code, offset: int) -> str | None:
+    for ins in dis.get_instructions(code):
+        if ins.offset == offset:
+            return ins.opname
+    return None
 
 
 def install_error_handlers(app: FastAPI) -> None:

@@ -49,7 +49,10 @@ def load_chart(s: Session, chart_id: str, tenant: Tenant):
     row = SizeChartRepository(s).get_visible(chart_id, tenant)
     if row is None:
         raise NotFound(f"no size chart {chart_id!r} (built-in: {', '.join(builtin_names())})")
-    return chart_from_dict(row.spec), row
+    try:
+        return chart_from_dict(row.spec), row
+    except ValueError as exc:  # a stored row, not this request's input: an internal error (500), not a 422
+        raise RuntimeError(f"the stored size chart {chart_id} does not parse: {exc}") from exc
 
 
 def cached_chart(s_factory, chart_id: str, tenant: Tenant):
