@@ -26,7 +26,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 from bodyatlas import __version__
 from bodyatlas.api.auth import authorize
 from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
-from bodyatlas.api.schemas import ErrorOut
+from bodyatlas.api.routes import ValidationErrorOut  # noqa: F401 - documented by the routes
 from bodyatlas.api.routes import analyses, bodies, datasets, health, jobs, size_charts, template, uploads
 from bodyatlas.api.services import ServiceError
 from bodyatlas.settings import Settings, get_settings
@@ -34,17 +34,6 @@ from bodyatlas.store.db import upgrade
 
 API_PREFIX = "/api/v1"
 log = logging.getLogger("bodyatlas.api")
-
-
-class ValidationErrorOut(ErrorOut):
-    errors: list[dict] | None = None  # pydantic's error list: loc, msg, type
-
-
-# Documented on every operation, so clients (and the contract fuzzing) know every error's shape.
-ERROR_RESPONSES = {
-    **{code: {"model": ErrorOut} for code in (400, 401, 403, 404, 405, 409, 410, 413, 415, 429, 503)},
-    422: {"model": ValidationErrorOut},
-}
 
 
 def _validation_message(exc: RequestValidationError) -> str:
@@ -122,6 +111,31 @@ def jsonable_errors(exc: RequestValidationError) -> list:
     return jsonable_encoder([{k: v for k, v in e.items() if k in ("loc", "msg", "type")} for e in exc.errors()])
 
 
+ROUTERS = (health.router, template.router, datasets.router, uploads.router, bodies.router, jobs.router,
+           analyses.router, size_charts.router)
+
+
+def _document_only_declared_422(app: FastAPI) -> None:
+    """FastAPI documents a 422 on every operation with a parameter, a bare string path id included,
+    which cannot fail validation; the routes say themselves when they can answer 422 (`routes.errors`)."""
+    from fastapi.routing import APIRoute
+
+    declared = {(m, API_PREFIX + r.path_format): 422 in r.responses
+                for router in ROUTERS for r in router.routes if isinstance(r, APIRoute) for m in r.methods}
+    build = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            schema = build()
+            for path, ops in schema.get("paths", {}).items():
+                for method, op in ops.items():
+                    if not declared.get((method.upper(), path), True):
+                        op.get("responses", {}).pop("422", None)
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     upgrade(settings.resolved_database_url)  # alembic upgrade head, under a lock
@@ -160,10 +174,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                        limit_loopback=settings.rate_limit_loopback, settings=settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_mb * 1_000_000 + 1_000_000)  # + multipart framing
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.resolved_allowed_hosts)
-    app.include_router(health.router, prefix=API_PREFIX, responses=ERROR_RESPONSES)
-    for r in (template.router, datasets.router, uploads.router, bodies.router, jobs.router, analyses.router,
-              size_charts.router):
-        app.include_router(r, prefix=API_PREFIX, dependencies=[Depends(authorize)], responses=ERROR_RESPONSES)
+    app.include_router(health.router, prefix=API_PREFIX)
+    for r in ROUTERS[1:]:
+        app.include_router(r, prefix=API_PREFIX, dependencies=[Depends(authorize)])
+
+    _document_only_declared_422(app)
 
     dist = settings.resolved_frontend_dir
     if dist and dist.exists():

@@ -1,1 +1,40 @@
-"""One router per resource."""
+"""One router per resource; `errors(...)` is what each operation documents besides its success.
+
+Every operation answers the middleware's statuses (400 malformed Content-Length or Host,
+429 rate limit, 504 timeout); a keyed one 401 (no or bad key) and 403 (open server off
+loopback, a cross-site write); one with a request body 413. The rest a route adds itself:
+404 when it looks an id up, 409 when a state conflicts, 410 when it reads a stored blob,
+422 when it takes parameters, 503 when it queues work or needs a core part not built.
+"""
+
+from __future__ import annotations
+
+from bodyatlas.api.schemas import ErrorOut
+
+
+class ValidationErrorOut(ErrorOut):
+    errors: list[dict] | None = None  # pydantic's error list: loc, msg, type
+
+
+DESCRIPTIONS = {
+    400: "a malformed Content-Length or a Host header not allowed",
+    401: "no API key, or one that is not valid or revoked",
+    403: "a keyless request off loopback to an open server, or a browser's cross-site write",
+    404: "no such resource for this key (another key's answers the same)",
+    409: "the resource is not in a state for this (not finished yet, a built-in, already ended)",
+    410: "a stored file of this resource is missing from the blob store",
+    413: "the request body is over the limit",
+    422: "invalid input, with the reason",
+    429: "rate limit exceeded (Retry-After says when to retry)",
+    503: "the task queue is unreachable, or a part of the core this needs is not built",
+    504: "the request took longer than the request timeout",
+}
+MIDDLEWARE = (400, 429, 504)
+KEYED = (*MIDDLEWARE, 401, 403)
+
+
+def errors(*codes: int, body: bool = False, keyed: bool = True) -> dict:
+    """The `responses=` of one operation: the middleware's statuses, the key's, 413 with a body, and `codes`."""
+    every = {*(KEYED if keyed else MIDDLEWARE), *codes, *((413,) if body else ())}
+    return {c: {"model": ValidationErrorOut if c == 422 else ErrorOut, "description": DESCRIPTIONS[c]}
+            for c in sorted(every)}

@@ -5,7 +5,8 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
-from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, InertiaOut, MeasurementsOut,
+from bodyatlas.api.routes import errors
+from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, InertiaOut, MeasurementsOut,
                                    Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
 from bodyatlas.api.services import inertia as inertia_service
@@ -13,13 +14,13 @@ from bodyatlas.body.export import MEDIA_TYPES
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import BodyRepository, JobRepository, Tenant
 
-router = APIRouter(prefix="/bodies", tags=["bodies"], responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}})
+router = APIRouter(prefix="/bodies", tags=["bodies"])
 
 Density = Query("dempster", max_length=40, description="`dempster` (Dempster's 1955 density per segment, "
                 "after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`")
 
 
-@router.get("", response_model=Page[BodyOut])
+@router.get("", response_model=Page[BodyOut], responses=errors(422))
 def list_bodies(dataset_id: str | None = None, state: str | None = None, source: str | None = None,
                 page: PageParams = Depends(page_params), s: Session = Depends(db_session),
                 t: Tenant = Depends(tenant)):
@@ -29,7 +30,7 @@ def list_bodies(dataset_id: str | None = None, state: str | None = None, source:
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 
-@router.post("/demo", response_model=QueuedBody, status_code=202)
+@router.post("/demo", response_model=QueuedBody, status_code=202, responses=errors(422, body=True))
 def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session),
                     t: Tenant = Depends(tenant)):
     """Queue the generation of one plausible adult body with the body model."""
@@ -43,24 +44,25 @@ def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_
     return QueuedBody(job=job, body=BodyOut.of(body))
 
 
-@router.get("/{body_id}", response_model=BodyOut)
+@router.get("/{body_id}", response_model=BodyOut, responses=errors(404))
 def get_body(body_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     return BodyOut.of(service.get_body(s, body_id, t))
 
 
-@router.get("/{body_id}/measurements", response_model=MeasurementsOut)
+@router.get("/{body_id}/measurements", response_model=MeasurementsOut, responses=errors(404, 409, 422))
 def body_measurements(body_id: str, unit: Unit = "mm", s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """The body's canonical measurements (and the row's targets, for a synthesised body)."""
     return service.measurements(service.get_body(s, body_id, t), unit)
 
 
-@router.get("/{body_id}/report")
+@router.get("/{body_id}/report", responses=errors(404, 409))
 def body_report(body_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)) -> dict:
     """The fit report of a scan (residuals in mm, coverage, quality flag), or the synthesis check of a row."""
     return service.report(service.get_body(s, body_id, t))
 
 
-@router.get("/{body_id}/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}})
+@router.get("/{body_id}/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}},
+                                                  **errors(404, 409, 410, 422)})
 def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="GLB only: add the inertial model"),
               density: str = Density, s: Session = Depends(db_session),
               blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
@@ -78,13 +80,13 @@ def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="
         "Content-Disposition": f'attachment; filename="{body_id}.{fmt}"', "Cache-Control": "private, max-age=3600"})
 
 
-@router.get("/{body_id}/spectrum", response_model=SpectrumOut)
+@router.get("/{body_id}/spectrum", response_model=SpectrumOut, responses=errors(404, 409, 410))
 def body_spectrum(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store),
                   t: Tenant = Depends(tenant)):
     return service.spectrum(service.get_body(s, body_id, t), blobs)
 
 
-@router.get("/{body_id}/inertia", response_model=InertiaOut)
+@router.get("/{body_id}/inertia", response_model=InertiaOut, responses=errors(404, 409, 410, 422))
 def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Session = Depends(db_session),
                  blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)):
     """Segment masses, centres of mass and inertia tensors of the body's 14 segments, and of the whole body.
@@ -98,7 +100,8 @@ def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Ses
 
 
 @router.get("/{body_id}/inertia.xml", response_class=Response,
-            responses={200: {"content": {"application/xml": {}}, "description": "a MuJoCo MJCF file"}})
+            responses={200: {"content": {"application/xml": {}}, "description": "a MuJoCo MJCF file"},
+                       **errors(404, 409, 410, 422)})
 def body_inertia_mjcf(body_id: str, density: str = Density, s: Session = Depends(db_session),
                       blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
     """The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
@@ -109,7 +112,7 @@ def body_inertia_mjcf(body_id: str, density: str = Density, s: Session = Depends
 
 
 @router.post("/{body_id}/enrich", response_model=QueuedBody, status_code=202,
-             responses={422: {"model": ErrorOut}, 503: {"model": ErrorOut}})
+             responses=errors(404, 409, 422, 503, body=True))
 def enrich_body(body_id: str, req: EnrichRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """A new body: this one moved along its population's measurement directions (e.g. waist +50 mm)."""
     new, job = service.enrich(s, service.get_body(s, body_id, t), req)

@@ -5,7 +5,8 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params, settings_dep
-from bodyatlas.api.schemas import (AnalysisCreate, AnalysisOut, BodyOut, DatasetCreate, DatasetOut, ErrorOut, JobOut,
+from bodyatlas.api.routes import errors
+from bodyatlas.api.schemas import (AnalysisCreate, AnalysisOut, BodyOut, DatasetCreate, DatasetOut, JobOut,
                                    Page)
 from bodyatlas.api.services import analyses as analysis_service
 from bodyatlas.api.services import datasets as service
@@ -13,17 +14,17 @@ from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import AnalysisRepository, BodyRepository, DatasetRepository, JobRepository, Tenant
 
-router = APIRouter(prefix="/datasets", tags=["datasets"], responses={404: {"model": ErrorOut}})
+router = APIRouter(prefix="/datasets", tags=["datasets"])
 
 
-@router.post("", response_model=DatasetOut, status_code=201)
+@router.post("", response_model=DatasetOut, status_code=201, responses=errors(422, body=True))
 def create_dataset(req: DatasetCreate, s: Session = Depends(db_session), settings: Settings = Depends(settings_dep),
                    t: Tenant = Depends(tenant)):
     """A new, empty dataset of scans, measurement rows or synthetic bodies (the key's own)."""
     return service.dataset_out(s, service.create_dataset(s, req, settings, owner=t.key_id))
 
 
-@router.get("", response_model=Page[DatasetOut])
+@router.get("", response_model=Page[DatasetOut], responses=errors(422))
 def list_datasets(page: PageParams = Depends(page_params), s: Session = Depends(db_session),
                   t: Tenant = Depends(tenant)):
     """The key's datasets (an admin key's: all), newest first."""
@@ -31,13 +32,13 @@ def list_datasets(page: PageParams = Depends(page_params), s: Session = Depends(
     return Page(items=[service.dataset_out(s, d) for d in items], total=total, limit=page.limit, offset=page.offset)
 
 
-@router.get("/{dataset_id}", response_model=DatasetOut)
+@router.get("/{dataset_id}", response_model=DatasetOut, responses=errors(404))
 def get_dataset(dataset_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """The dataset with its bodies counted by state and the share finished."""
     return service.dataset_out(s, service.get_dataset(s, dataset_id, t))
 
 
-@router.delete("/{dataset_id}", status_code=204, response_class=Response)
+@router.delete("/{dataset_id}", status_code=204, response_class=Response, responses=errors(404))
 def delete_dataset(dataset_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store),
                    t: Tenant = Depends(tenant)):
     """Delete the dataset, its bodies, jobs and analyses, and erase its scans, meshes and spectra (those no
@@ -46,7 +47,7 @@ def delete_dataset(dataset_id: str, s: Session = Depends(db_session), blobs: Fol
     return Response(status_code=204)
 
 
-@router.get("/{dataset_id}/bodies", response_model=Page[BodyOut])
+@router.get("/{dataset_id}/bodies", response_model=Page[BodyOut], responses=errors(404, 422))
 def dataset_bodies(dataset_id: str, state: str | None = Query(None, description="PENDING | RUNNING | SUCCESS | FAILURE"),
                    source: str | None = Query(None, description="scan | row | enriched | representative"),
                    page: PageParams = Depends(page_params), s: Session = Depends(db_session),
@@ -57,7 +58,7 @@ def dataset_bodies(dataset_id: str, state: str | None = Query(None, description=
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 
-@router.get("/{dataset_id}/jobs", response_model=Page[JobOut])
+@router.get("/{dataset_id}/jobs", response_model=Page[JobOut], responses=errors(404, 422))
 def dataset_jobs(dataset_id: str, state: str | None = None, kind: str | None = None,
                  page: PageParams = Depends(page_params), s: Session = Depends(db_session),
                  t: Tenant = Depends(tenant)):
@@ -68,7 +69,7 @@ def dataset_jobs(dataset_id: str, state: str | None = None, kind: str | None = N
 
 
 @router.post("/{dataset_id}/analyses", response_model=AnalysisOut, status_code=202,
-             responses={409: {"model": ErrorOut}, 422: {"model": ErrorOut}, 503: {"model": ErrorOut}})
+             responses=errors(404, 409, 422, 503, body=True))
 def create_analysis(dataset_id: str, req: AnalysisCreate | None = None, s: Session = Depends(db_session),
                     t: Tenant = Depends(tenant)):
     """Queue the analysis (map, clusters, representative bodies); it starts once every body has finished."""
@@ -76,7 +77,7 @@ def create_analysis(dataset_id: str, req: AnalysisCreate | None = None, s: Sessi
     return analysis_service.create_analysis(s, ds, req or AnalysisCreate())
 
 
-@router.get("/{dataset_id}/analyses", response_model=Page[AnalysisOut])
+@router.get("/{dataset_id}/analyses", response_model=Page[AnalysisOut], responses=errors(404, 422))
 def list_analyses(dataset_id: str, page: PageParams = Depends(page_params), s: Session = Depends(db_session),
                   t: Tenant = Depends(tenant)):
     service.get_dataset(s, dataset_id, t)

@@ -5,14 +5,15 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, db_session, page_params
-from bodyatlas.api.schemas import ErrorOut, JobOut, Page
+from bodyatlas.api.routes import errors
+from bodyatlas.api.schemas import JobOut, Page
 from bodyatlas.api.services import jobs as service
 from bodyatlas.store.repositories import JobRepository, Tenant
 
-router = APIRouter(prefix="/jobs", tags=["jobs"], responses={404: {"model": ErrorOut}})
+router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 
-@router.get("", response_model=Page[JobOut])
+@router.get("", response_model=Page[JobOut], responses=errors(422))
 def list_jobs(dataset_id: str | None = Query(None), state: str | None = Query(None), kind: str | None = Query(None),
               page: PageParams = Depends(page_params), s: Session = Depends(db_session),
               t: Tenant = Depends(tenant)):
@@ -22,12 +23,12 @@ def list_jobs(dataset_id: str | None = Query(None), state: str | None = Query(No
     return Page(items=items, total=total, limit=page.limit, offset=page.offset)
 
 
-@router.get("/{job_id}", response_model=JobOut)
+@router.get("/{job_id}", response_model=JobOut, responses=errors(404))
 def get_job(job_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     return service.get_job(s, job_id, t)
 
 
-@router.post("/{job_id}/cancel", response_model=JobOut, responses={409: {"model": ErrorOut}})
+@router.post("/{job_id}/cancel", response_model=JobOut, responses=errors(404, 409))
 def cancel_job(job_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Cancel a job: queued stages are revoked, a running stage's result is discarded."""
     return service.cancel_job(s, job_id, t)

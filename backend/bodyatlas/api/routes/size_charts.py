@@ -7,18 +7,18 @@ from starlette.concurrency import run_in_threadpool
 
 from bodyatlas.api.auth import read_only, tenant
 from bodyatlas.api.deps import PageParams, db_session, page_params, session_maker
-from bodyatlas.api.schemas import (ErrorOut, EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
+from bodyatlas.api.routes import errors
+from bodyatlas.api.schemas import (EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
                                    SizeChartIn, SizeChartOut, Unit)
 from bodyatlas.api.services import charts as service
 from bodyatlas.store.repositories import Tenant
 
 CHART_CSV_MAX_BYTES = 1_000_000
 
-router = APIRouter(prefix="/size-charts", tags=["size-charts"],
-                   responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}, 422: {"model": ErrorOut}})
+router = APIRouter(prefix="/size-charts", tags=["size-charts"])
 
 
-@router.get("", response_model=Page[SizeChartOut])
+@router.get("", response_model=Page[SizeChartOut], responses=errors(422))
 def list_charts(page: PageParams = Depends(page_params), s: Session = Depends(db_session),
                 t: Tenant = Depends(tenant)):
     """Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones."""
@@ -26,13 +26,13 @@ def list_charts(page: PageParams = Depends(page_params), s: Session = Depends(db
     return Page(items=items, total=total, limit=page.limit, offset=page.offset)
 
 
-@router.post("", response_model=SizeChartOut, status_code=201)
+@router.post("", response_model=SizeChartOut, status_code=201, responses=errors(422, body=True))
 def create_chart(chart: SizeChartIn, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Store a chart given as the JSON contract (validated: overlapping labels, min > max, unknown dims...)."""
     return service.create_chart(s, chart.model_dump(exclude_none=True), owner=t.key_id)
 
 
-@router.post("/csv", response_model=SizeChartOut, status_code=201,
+@router.post("/csv", response_model=SizeChartOut, status_code=201, responses=errors(422, body=True),
              openapi_extra={"requestBody": {"content": {"text/csv": {"schema": {"type": "string"}}}}})
 async def import_chart_csv(request: Request, unit: Unit | None = None, name: str | None = None,
                            s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
@@ -49,32 +49,32 @@ async def import_chart_csv(request: Request, unit: Unit | None = None, name: str
     return await run_in_threadpool(service.create_chart_csv, s, text, unit, name, t.key_id)
 
 
-@router.get("/{chart_id}", response_model=SizeChartOut)
+@router.get("/{chart_id}", response_model=SizeChartOut, responses=errors(404))
 def get_chart(chart_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     chart, row = service.load_chart(s, chart_id, t)
     return service.chart_out(chart_id, chart, row)
 
 
 @router.get("/{chart_id}/chart.csv", response_class=Response,
-            responses={200: {"content": {"text/csv": {}}}})
+            responses={200: {"content": {"text/csv": {}}}, **errors(404, 422)})
 def get_chart_csv(chart_id: str, unit: Unit | None = None, s: Session = Depends(db_session),
                   t: Tenant = Depends(tenant)):
     return Response(service.chart_csv(s, chart_id, unit, t), media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{chart_id}.csv"'})
 
 
-@router.put("/{chart_id}", response_model=SizeChartOut)
+@router.put("/{chart_id}", response_model=SizeChartOut, responses=errors(404, 409, 422, body=True))
 def replace_chart(chart_id: str, chart: SizeChartIn, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     return service.replace_chart(s, chart_id, chart.model_dump(exclude_none=True), t)
 
 
-@router.delete("/{chart_id}", status_code=204, response_class=Response)
+@router.delete("/{chart_id}", status_code=204, response_class=Response, responses=errors(404, 409))
 def delete_chart(chart_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     service.delete_chart(s, chart_id, t)
     return Response(status_code=204)
 
 
-@router.post("/{chart_id}/evaluate")
+@router.post("/{chart_id}/evaluate", responses=errors(404, 409, 422, body=True))
 @read_only
 def evaluate_chart(chart_id: str, req: EvaluateRequest, s: Session = Depends(db_session),
                    t: Tenant = Depends(tenant)) -> dict:
@@ -83,7 +83,7 @@ def evaluate_chart(chart_id: str, req: EvaluateRequest, s: Session = Depends(db_
     return service.evaluate(s, chart_id, req, t)
 
 
-@router.post("/optimize", response_model=JobOut, status_code=202)
+@router.post("/optimize", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, body=True))
 def optimize_chart(req: OptimizeRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Queue the optimisation of K sizes with the given effective widths on a dataset; the job's result names
     the new chart."""
@@ -92,7 +92,8 @@ def optimize_chart(req: OptimizeRequest, s: Session = Depends(db_session), t: Te
 
 @router.post("/{chart_id}/recommend", response_class=JSONResponse,
              responses={200: {"description": "{chart, rule, fits, size, nearest, unit, dims: {dim: {value, lower, max, "
-                                             "below, above, margin, out_by}}, also_fits}"}})
+                                             "below, above, margin, out_by}}, also_fits}"},
+                        **errors(404, 409, 422, body=True)})
 @read_only
 async def recommend(chart_id: str, req: RecommendRequest, sessions=Depends(session_maker),
                     t: Tenant = Depends(tenant)):

@@ -4,6 +4,7 @@ import functools
 
 from fastapi import APIRouter, HTTPException, Response
 
+from bodyatlas.api.routes import errors
 from bodyatlas.body.export import MEDIA_TYPES, MESH_FORMATS, export_mesh
 from bodyatlas.body.template import load_template
 
@@ -16,7 +17,7 @@ def _template_bytes(fmt: str) -> bytes:
     return export_mesh(t.vertices, t.faces, fmt)
 
 
-@router.get("/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}})
+@router.get("/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}, **errors(404)})
 def template_mesh(fmt: str) -> Response:
     if fmt not in MESH_FORMATS:
         raise HTTPException(404, f"unknown mesh format {fmt!r}: use one of {', '.join(MESH_FORMATS)}")
@@ -24,7 +25,7 @@ def template_mesh(fmt: str) -> Response:
                     headers={"Cache-Control": "public, max-age=3600"})
 
 
-@router.get("")
+@router.get("", responses=errors())
 def template_info() -> dict:
     t = load_template()
     return {"n_vertices": int(t.n_vertices), "n_faces": int(len(t.faces)), "n_bones": len(t.bone_labels),

@@ -5,18 +5,19 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import blob_store, db_session, settings_dep
-from bodyatlas.api.schemas import ErrorOut, MeasurementUploadOut, ScanUploadOut, SyntheticOut, SyntheticRequest, Unit
+from bodyatlas.api.routes import errors
+from bodyatlas.api.schemas import MeasurementUploadOut, ScanUploadOut, SyntheticOut, SyntheticRequest, Unit
 from bodyatlas.api.services import datasets as datasets_service
 from bodyatlas.api.services import uploads as service
 from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import Tenant
 
-router = APIRouter(prefix="/datasets", tags=["uploads"],
-                   responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut}, 422: {"model": ErrorOut}})
+router = APIRouter(prefix="/datasets", tags=["uploads"])
+UPLOAD_ERRORS = errors(404, 409, 422, 503, body=True)
 
 
-@router.post("/{dataset_id}/scans", response_model=ScanUploadOut, status_code=202)
+@router.post("/{dataset_id}/scans", response_model=ScanUploadOut, status_code=202, responses=UPLOAD_ERRORS)
 def upload_scans(dataset_id: str, files: list[UploadFile] = File(..., description="scans (OBJ, PLY, STL, GLB, glTF), "
                  "NAME.landmarks.json files, or zips of them"),
                  gender: str | None = Form(None, description="male | female, for every scan of this upload"),
@@ -34,6 +35,7 @@ def upload_scans(dataset_id: str, files: list[UploadFile] = File(..., descriptio
 
 
 @router.post("/{dataset_id}/measurements", response_model=MeasurementUploadOut, status_code=202,
+             responses=UPLOAD_ERRORS,
              openapi_extra={"requestBody": {"content": {
                  "text/csv": {"schema": {"type": "string"}},
                  "multipart/form-data": {"schema": {"type": "object", "properties": {
@@ -70,8 +72,7 @@ async def upload_measurements(dataset_id: str, request: Request,
     return await run_in_threadpool(service.upload_measurements, s, ds, data, settings, unit)
 
 
-@router.post("/{dataset_id}/synthetic", response_model=SyntheticOut, status_code=202,
-             responses={503: {"model": ErrorOut}})
+@router.post("/{dataset_id}/synthetic", response_model=SyntheticOut, status_code=202, responses=UPLOAD_ERRORS)
 def upload_synthetic(dataset_id: str, req: SyntheticRequest, s: Session = Depends(db_session),
                      t: Tenant = Depends(tenant)):
     """Draw n adults from the demo distribution (reproducible by seed) and queue their pipelines."""
