@@ -54,6 +54,9 @@ class Settings(BaseSettings):
     task_soft_time_limit_s: int = 1800
     task_time_limit_s: int | None = None  # hard limit; default: the soft limit + 60 s
     task_max_deliveries: int = 3
+    # Memory of each worker process (one task at a time): RLIMIT_DATA, so an allocation past it fails
+    # inside the task (the job ends FAILURE) and the process lives on; 0 = off. A synthesis needs < 1 GB.
+    task_max_memory_mb: int = 8192
     # The reaper (a thread of each API process) re-queues a stage in flight for longer than the
     # hard limit + `reaper_grace_s` (its worker is gone) and ends jobs that used up their deliveries.
     reaper_interval_s: float = 60.0  # 0 = off

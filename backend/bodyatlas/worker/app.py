@@ -10,11 +10,19 @@ chart optimisation). A worker takes one task at a time per process
 (`worker_prefetch_multiplier=1`, fair for minute-long fits); concurrency is the number
 of processes (`bodyatlas worker --concurrency N`, or more workers: `--scale worker=N`);
 on two cores, run one process per core and keep OMP_NUM_THREADS=1 per process.
+
+Memory: each pool process gets `BODYATLAS_TASK_MAX_MEMORY_MB` as its RLIMIT_DATA (heap and
+private mappings; not RLIMIT_AS, whose count of the address space torch reserves and never
+touches breaks it), so a task that allocates past it gets an allocation error inside the
+task, its job ends FAILURE, and the process takes the next task.
 """
 
 from __future__ import annotations
 
+import resource
+
 from celery import Celery
+from celery.signals import worker_process_init
 
 from bodyatlas.settings import get_settings
 
@@ -55,6 +63,19 @@ def make_celery() -> Celery:
         conf["result_backend_transport_options"] = {"visibility_timeout": s.visibility_timeout}
     app.conf.update(conf)
     return app
+
+
+def cap_memory(mb: int) -> None:
+    """Limit this process's data (heap + private mappings) to `mb` MB; past it allocations fail (0 = no limit)."""
+    if mb and mb > 0:
+        _soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
+        limit = mb * 2**20 if hard == resource.RLIM_INFINITY else min(mb * 2**20, hard)
+        resource.setrlimit(resource.RLIMIT_DATA, (limit, hard))
+
+
+@worker_process_init.connect
+def _cap_pool_process_memory(**_kwargs) -> None:
+    cap_memory(get_settings().task_max_memory_mb)
 
 
 celery_app = make_celery()
