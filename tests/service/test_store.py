@@ -80,3 +80,44 @@ def test_repositories_page_and_count_on_both_backends(url):
         assert BodyRepository(s).page(ds.id)[1] == 0 and JobRepository(s).page(ds.id)[1] == 0
     finally:
         s.close()
+
+
+def test_tenancy_filters_on_both_backends(url):
+    """The owner clauses: a key's rows, a dataset-less body's own owner, a worker-made chart its dataset's."""
+    from bodyatlas.store.models import SizeChartRow
+    from bodyatlas.store.repositories import (ADMIN, AnalysisRepository, BodyRepository, DatasetRepository,
+                                              JobRepository, SizeChartRepository, Tenant)
+
+    db._upgraded.discard(url)
+    db.upgrade(url)
+    s = db.session_factory(url)()
+    a, b, keyless = Tenant("ka"), Tenant("kb"), Tenant()
+    try:
+        ds_a = DatasetRepository(s).create(name="a", kind="measurements", owner="ka")
+        ds_old = DatasetRepository(s).create(name="old", kind="measurements")  # no owner: the admin's
+        body = BodyRepository(s).create(dataset_id=ds_a.id, source="row", state="SUCCESS")
+        loose = BodyRepository(s).create(source="demo", state="SUCCESS", owner="kb")
+        job = JobRepository(s).create("body_pipeline", dataset_id=ds_a.id, body_id=body.id)
+        loose_job = JobRepository(s).create("generate_demo_body", body_id=loose.id)
+        analysis = AnalysisRepository(s).create(dataset_id=ds_a.id, params={})
+        optimised = SizeChartRepository(s).create(name="o", spec={}, dataset_id=ds_a.id)  # as the worker stores it
+        own_b = SizeChartRepository(s).create(name="b", spec={}, owner="kb")
+        s.add(SizeChartRow(name="orphan", spec={}, dataset_id="gone"))
+        s.commit()
+
+        def ids(repo, tenant):
+            return {x.id for x in repo.page(limit=100, offset=0, tenant=tenant)[0]}
+
+        assert ids(DatasetRepository(s), a) == {ds_a.id} and ids(DatasetRepository(s), b) == set()
+        assert ids(DatasetRepository(s), keyless) == {ds_old.id}
+        assert ids(DatasetRepository(s), ADMIN) == {ds_a.id, ds_old.id}
+        assert ids(BodyRepository(s), a) == {body.id} and ids(BodyRepository(s), b) == {loose.id}
+        assert ids(JobRepository(s), a) == {job.id} and ids(JobRepository(s), b) == {loose_job.id}
+        assert ids(SizeChartRepository(s), a) == {optimised.id} and ids(SizeChartRepository(s), b) == {own_b.id}
+        assert len(ids(SizeChartRepository(s), keyless)) == 1  # the orphan: its dataset is gone, so the admin's
+        assert AnalysisRepository(s).get_visible(analysis.id, a) is not None
+        assert AnalysisRepository(s).get_visible(analysis.id, b) is None
+        assert DatasetRepository(s).get_visible(ds_a.id, b) is None
+        assert BodyRepository(s).get_visible(loose.id, ADMIN) is not None
+    finally:
+        s.close()
