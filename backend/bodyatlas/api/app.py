@@ -1,13 +1,18 @@
 """The FastAPI application: routers under /api/v1, the built frontend at /.
 
 Errors are always `{"detail": "..."}`: a service's NotFound/Conflict/... keep their
-status, a core ValueError (bad input the core rejected) becomes 422 with its message,
-a part of the core not built yet is 503, and nothing the user sends gives a 500.
+status, a ValueError raised by BodyAtlas's own `raise` (bad input the core rejected, with
+a sentence) becomes 422 with its message, any other error (a library's or a builtin's
+ValueError, a KeyError, a stored row that no longer parses) is a 500 "internal error"
+with its traceback in the log, a part of the core not built yet is 503, and nothing the
+user sends gives a 500.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dis
+import functools
 import logging
 from pathlib import Path
 
@@ -21,7 +26,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 from bodyatlas import __version__
 from bodyatlas.api.auth import authorize
 from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
-from bodyatlas.api.schemas import ErrorOut
+from bodyatlas.api.routes import ValidationErrorOut  # noqa: F401 - documented by the routes
 from bodyatlas.api.routes import analyses, bodies, datasets, health, jobs, size_charts, template, uploads
 from bodyatlas.api.services import ServiceError
 from bodyatlas.settings import Settings, get_settings
@@ -29,17 +34,6 @@ from bodyatlas.store.db import upgrade
 
 API_PREFIX = "/api/v1"
 log = logging.getLogger("bodyatlas.api")
-
-
-class ValidationErrorOut(ErrorOut):
-    errors: list[dict] | None = None  # pydantic's error list: loc, msg, type
-
-
-# Documented on every operation, so clients (and the contract fuzzing) know every error's shape.
-ERROR_RESPONSES = {
-    **{code: {"model": ErrorOut} for code in (400, 401, 403, 404, 405, 409, 410, 413, 415, 429, 503)},
-    422: {"model": ValidationErrorOut},
-}
 
 
 def _validation_message(exc: RequestValidationError) -> str:
@@ -54,18 +48,31 @@ _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
 def raised_by_bodyatlas(exc: BaseException) -> bool:
-    """True when the innermost Python frame that raised `exc` is BodyAtlas code.
+    """True when `exc` was raised by a `raise` statement of BodyAtlas code: a sentence about the input.
 
-    BodyAtlas raises ValueError with a sentence for bad input (the core's convention); a
-    ValueError thrown from inside a library is not a statement about the input and must
-    not pass for one (422): it is an internal error (500).
+    BodyAtlas raises ValueError with a sentence for bad input (the core's convention). A
+    ValueError thrown inside a library (numpy, scipy, a driver), or by a builtin our code
+    called (`float("x")` on a stored value, an unpacking that does not fit) is not a
+    statement about the request's input and must not pass for one (422): it is an
+    internal error (500).
     """
     tb, last = exc.__traceback__, None
     while tb is not None:
         last, tb = tb, tb.tb_next
     if last is None:
         return True  # raised without a traceback: constructed and raised by our own code
-    return Path(last.tb_frame.f_code.co_filename).resolve().is_relative_to(_PACKAGE_DIR)
+    code = last.tb_frame.f_code
+    if not Path(code.co_filename).resolve().is_relative_to(_PACKAGE_DIR):
+        return False
+    return _opname_at(code, last.tb_lasti) == "RAISE_VARARGS"
+
+
+@functools.lru_cache(maxsize=4096)
+def _opname_at(code, offset: int) -> str | None:
+    for ins in dis.get_instructions(code):
+        if ins.offset == offset:
+            return ins.opname
+    return None
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -102,6 +109,31 @@ def jsonable_errors(exc: RequestValidationError) -> list:
     from fastapi.encoders import jsonable_encoder
 
     return jsonable_encoder([{k: v for k, v in e.items() if k in ("loc", "msg", "type")} for e in exc.errors()])
+
+
+ROUTERS = (health.router, template.router, datasets.router, uploads.router, bodies.router, jobs.router,
+           analyses.router, size_charts.router)
+
+
+def _document_only_declared_422(app: FastAPI) -> None:
+    """FastAPI documents a 422 on every operation with a parameter, a bare string path id included,
+    which cannot fail validation; the routes say themselves when they can answer 422 (`routes.errors`)."""
+    from fastapi.routing import APIRoute
+
+    declared = {(m, API_PREFIX + r.path_format): 422 in r.responses
+                for router in ROUTERS for r in router.routes if isinstance(r, APIRoute) for m in r.methods}
+    build = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            schema = build()
+            for path, ops in schema.get("paths", {}).items():
+                for method, op in ops.items():
+                    if not declared.get((method.upper(), path), True):
+                        op.get("responses", {}).pop("422", None)
+        return app.openapi_schema
+
+    app.openapi = openapi
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -142,10 +174,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                        limit_loopback=settings.rate_limit_loopback, settings=settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_mb * 1_000_000 + 1_000_000)  # + multipart framing
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.resolved_allowed_hosts)
-    app.include_router(health.router, prefix=API_PREFIX, responses=ERROR_RESPONSES)
-    for r in (template.router, datasets.router, uploads.router, bodies.router, jobs.router, analyses.router,
-              size_charts.router):
-        app.include_router(r, prefix=API_PREFIX, dependencies=[Depends(authorize)], responses=ERROR_RESPONSES)
+    app.include_router(health.router, prefix=API_PREFIX)
+    for r in ROUTERS[1:]:
+        app.include_router(r, prefix=API_PREFIX, dependencies=[Depends(authorize)])
+
+    _document_only_declared_422(app)
 
     dist = settings.resolved_frontend_dir
     if dist and dist.exists():
