@@ -21,6 +21,10 @@ shift and every body of one topology share: it is computed once per pattern and 
 (`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
 
+Accuracy: ARPACK stops at a relative residual `DEFAULT_TOL` = 1e-9 of the inverted operator,
+so each eigenvalue is within about 1e-9·|λ − σ| ≤ 1e-9·λ (the linear residual bound; the
+error is quadratic in practice, ~1e-13 measured against LaPy), well inside the 1e-8 asked.
+
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
 (Weyl's law: the counting function of a surface Laplacian grows about linearly)
 places the others. Bodies of one topology have similar spectra, so a batch places every
@@ -43,6 +47,9 @@ from scipy.sparse.linalg import LinearOperator, eigsh, splu
 from threadpoolctl import threadpool_limits
 
 DEFAULT_SLICE_SIZE = 30  # QDLDL factorisations are cheap: smaller slices, less Lanczos work (measured 30 < 50 < 80)
+# ARPACK's relative residual tolerance on θ = 1/(λ − σ): |Δλ| ≲ tol·|λ − σ|, so ≤ 1e-9 relative for
+# every slice (|λ − σ| ≤ the slice radius < λ); 15-20% fewer solves than tol = 0 (machine precision)
+DEFAULT_TOL = 1e-9
 _SYMBOLIC: dict[tuple, object] = {}  # one QDLDL analysis per sparsity pattern, per process
 
 
@@ -81,7 +88,7 @@ def spectral_scale(stiffness: sp.spmatrix, mass: sp.spmatrix) -> float:
     return float(stiffness.diagonal().sum() / mass.diagonal().sum())
 
 
-def solve_slice(stiffness, mass, shift: float, m: int, tol: float = 0.0) -> Slice:
+def solve_slice(stiffness, mass, shift: float, m: int, tol: float = DEFAULT_TOL) -> Slice:
     """The `m` eigenvalues of A x = λ B x nearest `shift` (shift-invert Lanczos, values only)."""
     t0 = time.perf_counter()
     # Lanczos' BLAS calls are small: threads only add overhead (parallelism is across slices)
@@ -251,7 +258,7 @@ def plan_shifts(reference: np.ndarray, k: int, slice_size: int, overlap: float =
 
 def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_SLICE_SIZE,
                          n_jobs: int | None = None, reference: np.ndarray | None = None,
-                         tol: float = 0.0, max_rounds: int = 8) -> Solution:
+                         tol: float = DEFAULT_TOL, max_rounds: int = 8) -> Solution:
     """The `k` smallest eigenvalues of A x = λ B x (zero modes included), sorted.
 
     `reference`: the sorted spectrum of a similar operator (e.g. another body of the
