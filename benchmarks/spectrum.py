@@ -247,7 +247,7 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
               "load when it was measured (above 2 means the sides shared the cores with others). Both sides were "
               "timed alternately in the same minutes, so the ratios compare like with like.",
               "- Ours: `qdldl` LDLᵀ factorisations of A − σB (one symbolic analysis per sparsity pattern and process, "
-              "reused across shifts and bodies), slices of 30 eigenvalues, ARPACK tolerance 1e-9, eigenvalues only. "
+              "reused across shifts and bodies), slices of 30 eigenvalues, ARPACK to machine precision (tol = 0), eigenvalues only. "
               "About 40% of our time is QDLDL triangular solves (1.7 ms each, ~1,000 per body) and 40% ARPACK's "
               "own orthogonalisation: both are per-eigenvalue costs a warm start would have to remove.",
               *notes,

@@ -21,9 +21,10 @@ shift and every body of one topology share: it is computed once per pattern and 
 (`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
 
-Accuracy: ARPACK stops at a relative residual `DEFAULT_TOL` = 1e-9 of the inverted operator,
-so each eigenvalue is within about 1e-9·|λ − σ| ≤ 1e-9·λ (the linear residual bound; the
-error is quadratic in practice, ~1e-13 measured against LaPy), well inside the 1e-8 asked.
+Accuracy: ARPACK runs to machine precision (`DEFAULT_TOL` = 0; ~1e-13 relative against
+LaPy). A looser tolerance saves 15-20% of the solves but lets Lanczos stop before it has
+found every copy of an exactly repeated eigenvalue (symmetric meshes), which the slice's
+certificate assumes.
 
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
 (Weyl's law: the counting function of a surface Laplacian grows about linearly)
@@ -47,9 +48,9 @@ from scipy.sparse.linalg import LinearOperator, eigsh, splu
 from threadpoolctl import threadpool_limits
 
 DEFAULT_SLICE_SIZE = 30  # QDLDL factorisations are cheap: smaller slices, less Lanczos work (measured 30 < 50 < 80)
-# ARPACK's relative residual tolerance on θ = 1/(λ − σ): |Δλ| ≲ tol·|λ − σ|, so ≤ 1e-9 relative for
-# every slice (|λ − σ| ≤ the slice radius < λ); 15-20% fewer solves than tol = 0 (machine precision)
-DEFAULT_TOL = 1e-9
+# ARPACK to machine precision: a looser tol (1e-9: 15-20% fewer solves) stops before single-vector
+# Lanczos has found every copy of an exact multiplet (measured: a sphere's triple 19.48 lost a copy)
+DEFAULT_TOL = 0.0
 _SYMBOLIC: dict[tuple, object] = {}  # one QDLDL analysis per sparsity pattern, per process
 
 
