@@ -101,3 +101,58 @@ def test_worker_spectrum_stage_streams_bodies_through_one_population_solver(temp
         assert out["n_components"] == cold.n_components == 4
         np.testing.assert_allclose(out["eigenvalues"], cold.eigenvalues, rtol=1e-8)
         assert out["seconds"] > 0
+
+
+class _Task:  # what run_stage reads of a Celery task
+    max_retries = 0
+
+    class request:
+        retries = 0
+        id = "t"
+
+
+def test_service_spectrum_stage_records_the_solvers_per_body_seconds_in_the_jobs_timings(
+        tmp_path, monkeypatch, template):
+    import json
+
+    from bodyatlas import settings as settings_mod
+    from bodyatlas.store.db import upgrade
+    from bodyatlas.store.models import Body, Job
+    from bodyatlas.worker import tasks
+    from bodyatlas.worker.context import blobs, store
+
+    monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("BODYATLAS_DEMO_ON_START", "false")
+    monkeypatch.setenv("BODYATLAS_SPECTRUM_OPERATOR", "lbo")
+    monkeypatch.setenv("BODYATLAS_SPECTRUM_K", "60")
+    settings_mod.get_settings.cache_clear()
+    tasks._SPECTRUM_SOLVERS.clear()
+    try:
+        upgrade(settings_mod.get_settings().resolved_database_url)
+        rng = np.random.default_rng(4)
+        for scale in (1.0, 1.06):  # two bodies through one worker process
+            v = template.vertices * scale + rng.normal(0, 0.3, template.vertices.shape)
+            with store() as s:
+                body = Body(source="scan", state="RUNNING", stage="spectrum", input_key="0" * 64,
+                            input_format="ply", mesh_key=tasks.store_mesh(v))
+                s.add(body)
+                s.flush()
+                job = Job(kind="body_pipeline", body_id=body.id, state="STARTED", stage="spectrum")
+                s.add(job)
+                s.flush()
+                body.job_id = job.id
+                s.commit()
+                body_id, job_id = body.id, job.id
+            assert tasks.run_stage(_Task(), "spectrum", body_id, job_id, tasks._spectrum)["ok"] is True
+            with store() as s:
+                timings, key = s.get(Job, job_id).timings, s.get(Body, body_id).spectrum_key
+            spec = json.loads(blobs().get(key))
+            assert len(spec["eigenvalues"]) == 60 and spec["n_components"] == 4
+            # the stage's time is the solver's plus reading the mesh and storing the result
+            assert spec["seconds"] <= timings["spectrum"] <= 1.5 * spec["seconds"] + 1.0, (timings, spec["seconds"])
+        # the second body was solved by the first body's solver (its spectrum placed the slices)
+        assert list(tasks._SPECTRUM_SOLVERS) == [("lbo", 60)]
+        assert len(tasks._SPECTRUM_SOLVERS[("lbo", 60)].reference) == 64
+    finally:
+        tasks._SPECTRUM_SOLVERS.clear()
+        settings_mod.get_settings.cache_clear()
