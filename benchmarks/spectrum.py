@@ -248,9 +248,13 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
               "timed alternately in the same minutes, so the ratios compare like with like.",
               "- Ours: `qdldl` LDLᵀ factorisations of A − σB (one symbolic analysis per sparsity pattern and process, "
               "reused across shifts and bodies), slices of 30 eigenvalues, ARPACK to machine precision (tol = 0), eigenvalues only. "
-              "About 40% of our time is QDLDL triangular solves (1.7 ms each, ~1,000 per body) and 40% ARPACK's "
+              "In a cProfile of one population body (not re-measured by this script) about 40% of our time was QDLDL "
+              "triangular solves (~1,000 per body) and 40% ARPACK's "
               "own orthogonalisation: both are per-eigenvalue costs a warm start would have to remove.",
               *notes,
+              *[f"- The {r.get('mass', 'population')} row's two sides ran at loads {r['lapy_load']} (LaPy) and "
+                f"{r['ours_load']} (ours): its wall ratio is skewed by the load, its CPU ratio is the figure."
+                for r in [*single, *pops] if "cpu_ratio" in r and abs(r["lapy_load"] - r["ours_load"]) > 2],
               "",
               "## Not measured here (on paper)", "",
               "- 100,000 spectra embedded and clustered: `benchmarks/scale_map.py` (reports/spectra-scale.md) times a "
