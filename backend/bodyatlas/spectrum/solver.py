@@ -21,6 +21,11 @@ shift and every body of one topology share: it is computed once per pattern and 
 (`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
 
+Accuracy: ARPACK runs to machine precision (`DEFAULT_TOL` = 0; ~1e-13 relative against
+LaPy). A looser tolerance saves 15-20% of the solves but lets Lanczos stop before it has
+found every copy of an exactly repeated eigenvalue (symmetric meshes), which the slice's
+certificate assumes.
+
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
 (Weyl's law: the counting function of a surface Laplacian grows about linearly)
 places the others. Bodies of one topology have similar spectra, so a batch places every
@@ -43,6 +48,9 @@ from scipy.sparse.linalg import LinearOperator, eigsh, splu
 from threadpoolctl import threadpool_limits
 
 DEFAULT_SLICE_SIZE = 30  # QDLDL factorisations are cheap: smaller slices, less Lanczos work (measured 30 < 50 < 80)
+# ARPACK to machine precision: a looser tol (1e-9: 15-20% fewer solves) stops before single-vector
+# Lanczos has found every copy of an exact multiplet (measured: a sphere's triple 19.48 lost a copy)
+DEFAULT_TOL = 0.0
 _SYMBOLIC: dict[tuple, object] = {}  # one QDLDL analysis per sparsity pattern, per process
 
 
@@ -81,7 +89,7 @@ def spectral_scale(stiffness: sp.spmatrix, mass: sp.spmatrix) -> float:
     return float(stiffness.diagonal().sum() / mass.diagonal().sum())
 
 
-def solve_slice(stiffness, mass, shift: float, m: int, tol: float = 0.0) -> Slice:
+def solve_slice(stiffness, mass, shift: float, m: int, tol: float = DEFAULT_TOL) -> Slice:
     """The `m` eigenvalues of A x = λ B x nearest `shift` (shift-invert Lanczos, values only)."""
     t0 = time.perf_counter()
     # Lanczos' BLAS calls are small: threads only add overhead (parallelism is across slices)
@@ -251,7 +259,7 @@ def plan_shifts(reference: np.ndarray, k: int, slice_size: int, overlap: float =
 
 def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_SLICE_SIZE,
                          n_jobs: int | None = None, reference: np.ndarray | None = None,
-                         tol: float = 0.0, max_rounds: int = 8) -> Solution:
+                         tol: float = DEFAULT_TOL, max_rounds: int = 8) -> Solution:
     """The `k` smallest eigenvalues of A x = λ B x (zero modes included), sorted.
 
     `reference`: the sorted spectrum of a similar operator (e.g. another body of the
