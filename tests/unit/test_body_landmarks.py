@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bodyatlas.body.landmarks import LANDMARKS, find_landmarks, landmark_positions
+from bodyatlas.body.landmarks import LANDMARKS, landmark_positions
 
 REQUIRED = ["top_of_head", "cervicale", "suprasternale", "omphalion", "crotch", "buttock_point",
             "laryngeal_prominence"] + [f"{s}_{n}" for s in ("left", "right") for n in (
@@ -79,8 +79,82 @@ def test_left_and_right_are_mirror_images(template):
             assert np.allclose(left * [-1, 1, 1], right, atol=0.5), k
 
 
-def test_derivation_is_deterministic_and_matches(template):
-    assert find_landmarks(template) == dict(LANDMARKS)
+def _independent_rules(template):
+    """{landmark: (point, tolerance mm)} from plain numpy rules on the skin's raw vertices, written apart
+    from bodyatlas.body.landmarks (no skeleton, no skin weights): heights are fractions of the stature."""
+    V = template.vertices[template.component_labels == 0]
+    x, y, z = V.T
+    H = z.max() - z.min()
+    h = (z - z.min()) / H  # height above the soles as a fraction of the stature
+    mid = np.abs(x) < 0.5
+
+    def extreme(mask, score):
+        c = np.flatnonzero(mask)
+        return V[c[np.argmax(score[c])]]
+
+    front = np.flatnonzero(mid & (y < -50) & (h > 0.56) & (h < 0.645))  # the belly's midline profile
+    dimple = np.array([y[i] - y[front[(np.abs(z[front] - z[i]) > 15) & (np.abs(z[front] - z[i]) < 40)]].mean()
+                       for i in front])
+    rules = {
+        "top_of_head": (extreme(np.ones(len(V), bool), z), 0.0),  # the highest skin point
+        "crotch": (extreme(mid, -z), 0.0),  # the lowest midline point
+        "omphalion": (V[front[np.argmax(dimple)]], 0.0),  # the belly profile's deepest dent
+        "buttock_point": (extreme((x >= 0) & (h > 0.45) & (h < 0.60), y), 0.0),  # the most posterior hip point
+    }
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        sx = sign * x
+        rules |= {
+            # the highest point of the shoulder 9.5-11.5 % of the stature out from the midline
+            f"{side}_acromion": (extreme((sx > 0.095 * H) & (sx < 0.115 * H), z), 0.0),
+            # the most anterior chest point beside the sternum, 68-80 % up
+            f"{side}_bust_point": (extreme((sx > 20) & (sx < 140) & (h > 0.68) & (h < 0.80), -y), 0.0),
+            # the fingertip: the arm's extreme forward-and-down (the template's arms hang forward)
+            f"{side}_dactylion": (extreme(sx > 300, -y - z), 0.0),
+            # the widest trunk point at the navel's height and at 49-51 % up (the hands are farther out)
+            f"{side}_iliocristale": (extreme((sx > 0) & (sx < 250) & (h > 0.60) & (h < 0.61), sx), 0.0),
+            f"{side}_trochanterion": (extreme((sx > 0) & (sx < 250) & (h > 0.49) & (h < 0.51), sx), 0.0),
+            # the front of the knee, 25-32 % up: the plain rule finds the kneecap's top, 23 mm above its middle
+            f"{side}_patella": (extreme((sx > 0) & (h > 0.25) & (h < 0.32), -y), 25.0),
+            # the ankle's outer and inner extremes at 3.5-4.5 % up, behind the forefoot
+            f"{side}_lateral_malleolus": (extreme((sx > 0) & (h > 0.035) & (h < 0.045) & (y > -60), sx), 0.0),
+            f"{side}_medial_malleolus": (extreme((sx > 60) & (h > 0.035) & (h < 0.045) & (y > -60), -sx), 0.0),
+        }
+    return rules
+
+
+def test_landmarks_agree_with_independent_geometric_rules(template):
+    v = template.vertices
+    for name, (point, tol) in _independent_rules(template).items():
+        d = np.linalg.norm(v[LANDMARKS[name]] - point)
+        assert d <= tol + 1e-6, f"{name} is {d:.1f} mm from its independent rule's point (allowed {tol} mm)"
+
+
+# landmark -> the ANSUR II height column measured at it
+ANSUR_HEIGHTS = {"cervicale": "cervicaleheight", "suprasternale": "suprasternaleheight",
+                 "left_acromion": "acromialheight", "left_axilla": "axillaheight", "crotch": "crotchheight",
+                 "omphalion": "waistheightomphalion", "left_iliocristale": "iliocristaleheight",
+                 "left_trochanterion": "trochanterionheight", "buttock_point": "buttockheight",
+                 "left_patella": "kneeheightmidpatella", "left_lateral_malleolus": "lateralmalleolusheight"}
+
+
+def test_landmark_heights_are_where_the_survey_measures_them(template, ansur_dir):
+    """Each landmark's height / stature on the template lies within 3 SD of the ANSUR II training split's
+    mean of the same ratio (men and women together); the wrist is left out: the template's arms are not
+    hanging straight as in the survey."""
+    import csv
+
+    rows = []
+    for f in ("ANSUR_II_MALE_train.csv", "ANSUR_II_FEMALE_train.csv"):
+        with open(ansur_dir / f, newline="", encoding="utf-8") as fh:
+            rows += list(csv.DictReader(fh))
+    stature = np.array([float(r["stature"]) for r in rows])
+    skin = template.vertices[template.component_labels == 0]
+    floor, height = skin[:, 2].min(), np.ptp(skin[:, 2])
+    for name, col in ANSUR_HEIGHTS.items():
+        ratio = np.array([float(r[col]) for r in rows]) / stature
+        mine = (template.vertices[LANDMARKS[name], 2] - floor) / height
+        zscore = (mine - ratio.mean()) / ratio.std()
+        assert abs(zscore) < 3, f"{name} at {mine:.3f} of the stature, survey {ratio.mean():.3f} +- {ratio.std():.3f}"
 
 
 def test_landmark_positions_validates(template):
