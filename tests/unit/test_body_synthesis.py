@@ -99,7 +99,7 @@ def test_proxies_agree_with_the_tape_measure():
     for i in range(4):
         m = measure(full[i])
         for k in CANONICAL_MEASUREMENTS:
-            assert float(pm[k][i]) == pytest.approx(m[k], abs=1.5), k
+            assert float(pm[k][i]) == pytest.approx(m[k], abs=0.01), k  # measured: <= 0.0004 mm (seeds 3-6)
 
 
 def test_synthesize_rejects_bad_targets():
@@ -301,7 +301,7 @@ def test_limb_proxies_agree_with_the_tape_measure():
     for i in range(4):
         m = measure(full[i], names=MEASUREMENTS)
         for k in MEASUREMENTS:
-            assert float(pm[k][i]) == pytest.approx(m[k], abs=0.05), k
+            assert float(pm[k][i]) == pytest.approx(m[k], abs=0.01), k  # measured: <= 0.0004 mm (seeds 3-6)
 
 
 @pytest.fixture(scope="module")
