@@ -111,10 +111,13 @@ def test_bad_scans_and_tables_are_refused_and_nothing_stored_is_lost(strict_api,
         outcome[name] = f"{job['state']}: {job['error'] or ''}"
         assert job["state"] == "FAILURE", f"{name} was accepted as a body: {job}"
         assert job["error"] and "Traceback" not in job["error"], job
-    for name in corpus:
-        assert any(k.endswith(name) or name.split(".")[0] in k for k in outcome), f"no result for {name}: {outcome}"
-    bomb = [v for k, v in outcome.items() if "zip_bomb" in k]
-    assert bomb and all("limit" in v for v in bomb), bomb
+    # one result per file, by its exact name (a zip's members as ZIP:MEMBER, a zip refused whole by its own name)
+    members = {"zip_bomb.zip": ["bomb.ply"], "traversal.zip": ["../../escape.ply", "/abs/escape2.ply"],
+               "landmarks_bomb.zip": ["x.landmarks.json"]}
+    expected = {f"{n}:{m}" for n, ms in members.items() for m in ms} | (set(corpus) - set(members))
+    assert set(outcome) == expected, (sorted(set(outcome) - expected), sorted(expected - set(outcome)))
+    assert len(up["files"]) == len(expected)  # no file answered twice
+    assert "over the 20 MB limit" in outcome["zip_bomb.zip:bomb.ply"], outcome
     assert "over the 1 MB limit for text meshes" in outcome["ascii_over_text_limit.ply"], outcome
     assert "at most 100" in outcome["many_members.zip"], outcome
     assert "over 1000 kB" in outcome["landmarks_bomb.zip:x.landmarks.json"], outcome
