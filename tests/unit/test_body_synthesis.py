@@ -358,9 +358,19 @@ def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, li
     assert np.mean(free[men] - wrist["wrist_girth"][men]) < -10.0  # the men's arms are thin without it
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
-    # most are exact; one short, heavy man (his forearm's fat change also widens the wrist) is the hard case
-    assert np.median(err) <= 1.0 and err.max() <= 15.0, err
+    # measured at 6b79234: 11 of 12 within 1.44 mm; the 12th (man 1) 13.05 mm, see the xfail test below
+    assert np.median(err) <= 1.0 and np.sort(err)[-2] <= 2.0 and err.max() <= 15.0, err
     assert all(p["local_changes"]["measure-wrist-circ-incr"] != 0.0 for p in limb_synthesized.params)
+
+
+@pytest.mark.xfail(strict=True, reason="regression since 0e08d27 (forearm_girth target): one man's fit goes wrong")
+def test_every_wrist_within_5_mm(limb_synthesized, limb_sample):
+    """The claim before the forearm target: every wrist within 5 mm. Man 1 of `limb_sample` (1678 mm, chest
+    1179, wrist 172, forearm 312) now ends wrist +13.1, forearm -13.0, stature -14.8 mm; fitted without the
+    forearm target he is wrist -0.1, stature +3.4 mm (6b79234, load 15). Strict: passing again fails here."""
+    targets, _ = limb_sample
+    err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
+    assert err.max() <= 5.0, err
 
 
 def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized, limb_sample, ansur_dir):
