@@ -73,7 +73,7 @@ def test_bad_files_are_refused_or_fail_with_their_reason(api_only):
         ("photo.jpg", b"\xff\xd8\xff"),
         ("scans.zip", zbuf.getvalue()),
         ("fake.zip", b"PK nothing"),
-        ("broken.landmarks.json", b"{not json"),
+        ("orphan.landmarks.json", b"{not json"),  # no orphan.* scan: refused alone, the upload goes on
     ])
     assert status == 202, up
     by_name = {f["filename"].rsplit(":", 1)[-1]: f for f in up["files"]}
@@ -82,7 +82,7 @@ def test_bad_files_are_refused_or_fail_with_their_reason(api_only):
     assert "not a scan format" in by_name["photo.jpg"]["error"]
     assert "not a scan format" in by_name["notes.txt"]["error"]
     assert "not a valid zip" in by_name["fake.zip"]["error"]
-    assert "not valid JSON" in by_name["broken.landmarks.json"]["error"]
+    assert "not valid JSON" in by_name["orphan.landmarks.json"]["error"]
     assert up["accepted"] == 1
 
     job = services.wait_job(by_name["broken.ply"]["job_id"], timeout=120)

@@ -55,7 +55,10 @@ def read_landmarks(source) -> dict[str, list[float]]:
         raise ValueError(f"unknown landmark names {unknown}; the template defines: {', '.join(sorted(known))}")
     out = {}
     for name, xyz in source.items():
-        arr = np.asarray(xyz, dtype=float).ravel() if isinstance(xyz, (list, tuple)) else np.array([np.nan])
+        try:
+            arr = np.asarray(xyz, dtype=float).ravel() if isinstance(xyz, (list, tuple)) else np.array([np.nan])
+        except (TypeError, ValueError):  # e.g. "high" among the coordinates
+            arr = np.array([np.nan])
         if arr.shape != (3,) or not np.all(np.isfinite(arr)):
             raise ValueError(f"landmark {name!r} must be three finite numbers [x, y, z], got {xyz!r}")
         out[name] = arr.tolist()

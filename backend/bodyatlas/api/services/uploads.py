@@ -39,7 +39,12 @@ def _landmarks(data: bytes, name: str) -> dict:
         raise ValueError(f"{name} is not valid JSON ({exc})") from None
     if not isinstance(lm, dict) or not all(isinstance(v, list) and len(v) == 3 for v in lm.values()):
         raise ValueError(f"{name} must be a JSON object {{landmark: [x, y, z]}}")
-    return lm
+    from bodyatlas.fitting.landmarks import read_landmarks
+
+    try:  # the names and numbers the fit will check, checked now: the fit must not fail on them later
+        return read_landmarks(lm)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
 
 
 def _read_capped(f: BinaryIO, cap: int, name: str) -> bytes:
@@ -76,6 +81,7 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
     limit = settings.max_upload_mb * 1_000_000
     entries: list[tuple[str, object]] = []  # (name, opener) for scans
     landmarks: dict[str, dict] = {}
+    bad_landmarks: dict[str, str] = {}  # stem -> why its landmarks file was refused
     results: list[FileResult] = []
     zips = []
     n_files = 0
@@ -91,6 +97,7 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
                 landmarks[name[: -len(".landmarks.json")].lower()] = _landmarks(
                     _read_capped(f, LANDMARKS_MAX_BYTES, name), name)
             except ValueError as exc:
+                bad_landmarks[name[: -len(".landmarks.json")].lower()] = str(exc)
                 results.append(FileResult(filename=name, accepted=False, error=str(exc)))
         elif suffix == ".zip":
             try:
@@ -118,6 +125,7 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
                             landmarks[inner[: -len(".landmarks.json")].lower()] = _landmarks(
                                 _read_capped(member, LANDMARKS_MAX_BYTES, shown), shown)
                     except (ValueError, zipfile.BadZipFile, NotImplementedError, RuntimeError) as exc:
+                        bad_landmarks[inner[: -len(".landmarks.json")].lower()] = str(exc)
                         results.append(FileResult(filename=shown, accepted=False, error=str(exc)))
                 elif info.file_size > limit:
                     results.append(FileResult(filename=shown, accepted=False, bytes=info.file_size,
@@ -131,6 +139,14 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
     if n_files > settings.max_upload_files:
         raise ValueError(f"{n_files} files in one upload: at most {settings.max_upload_files} "
                          "(BODYATLAS_MAX_UPLOAD_FILES)")
+
+    stems = {PurePosixPath(shown.rsplit(":", 1)[-1]).stem.lower() for shown, _ in entries}
+    wrong = sorted(set(bad_landmarks) & stems)
+    if wrong:  # fitting the scan without the landmarks its user gave would be a silent wrong answer
+        for z in zips:
+            z.close()
+        raise ValueError(f"{bad_landmarks[wrong[0]]}; the scan {wrong[0]} is not fitted without its landmarks: "
+                         "fix the landmarks file or leave it out")
 
     created: list[tuple[str, str, str]] = []
     total_bytes = 0
