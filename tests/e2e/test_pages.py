@@ -6,6 +6,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .conftest import ARTIFACTS, REPO, api, run_node
@@ -123,3 +124,41 @@ def test_uploading_a_scan_shows_progress_and_ends_with_the_fitted_body(server, s
     assert body["source"] == "scan" and body["state"] == "SUCCESS"
     assert r["vertices"] == 13718
     assert r["nonBackground"] > 0.02
+
+
+@pytest.fixture(scope="module")
+def twelve(server, ansur_dir):
+    """12 ANSUR II people (6 women, 6 men) with their bodies done: enrichment needs 11 neighbours or more."""
+    from .conftest import _ansur_rows, wait_until
+
+    ds = api(server, "POST", "/datasets", {"name": "e2e enrich", "kind": "measurements"})
+    assert api(server, "POST", f"/datasets/{ds['id']}/measurements", _ansur_rows(Path(ansur_dir), 6),
+               "text/csv")["accepted"] == 12
+    wait_until("the 12 bodies", lambda: (d := api(server, "GET", f"/datasets/{ds['id']}"))["progress"] >= 1.0 and d,
+               timeout=600)
+    bodies = api(server, "GET", f"/datasets/{ds['id']}/bodies?state=SUCCESS&limit=100")["items"]
+    assert len(bodies) >= 11, len(bodies)
+    return {"dataset_id": ds["id"], "body_ids": [b["id"] for b in bodies]}
+
+
+@pytest.mark.parametrize("dim,delta", [("waist_girth", 50)])
+def test_moving_an_enrichment_slider_changes_that_measurement_as_asked(server, twelve, dim, delta):
+    """Through the browser: the slider's delta reaches the server, the enriched body shown is measured with
+    `dim` moved in the asked direction (within 40 % of the asked amount on this 12-body population), its
+    stature kept (< 15 mm), and the page's table shows the server's numbers."""
+    seeded = twelve
+    body_id = seeded["body_ids"][0]
+    r = json.loads(run_node("enrich.mjs", server, str(ARTIFACTS), seeded["dataset_id"], body_id, dim, str(delta),
+                            timeout=480))
+    assert r["timeout"] is None, (r["timeout"], r["status"])  # the page's status says why
+    assert r["consoleErrors"] == [], r["consoleErrors"]
+    assert r["enriched"] and r["enriched"] != body_id, r["status"]
+    before = api(server, "GET", f"/bodies/{body_id}")["measurements"]
+    after = api(server, "GET", f"/bodies/{r['enriched']}")
+    assert after["parent_id"] == body_id and after["source"] == "enriched"
+    change = after["measurements"][dim] - before[dim]
+    assert np.sign(change) == np.sign(delta) and abs(change - delta) <= 0.4 * abs(delta), (dim, delta, change)
+    assert abs(after["measurements"]["stature"] - before["stature"]) < 15
+    row = r["rows"][dim.replace("_", " ")]  # body, enriched, delta in cm as the page shows them
+    assert float(row[1]) == pytest.approx(after["measurements"][dim] / 10, abs=0.051), row
+    assert any(o.endswith(" cm") and float(o.split()[0]) == delta / 10 for o in r["shownOutput"]), r["shownOutput"]
