@@ -116,6 +116,7 @@ def run_gender(g: str, args) -> dict:
     from bodyatlas.body.inertia import body_inertia
     from bodyatlas.body.measurements import measure
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASURABLE, MEASUREMENTS
+    from bodyatlas.body.prior import predict
     from bodyatlas.body.synthesis import TOLERANCE_MM, synthesize
     from bodyatlas.body.tables import read_population_table
     from bodyatlas.body.template import load_template
@@ -141,7 +142,7 @@ def run_gender(g: str, args) -> dict:
     out["ten_within"] = float(ten.mean())
     out["ten_each"] = {m: float(np.mean(np.abs(res.achieved[m] - targets[m]) <= TOLERANCE_MM.get(m, 15.0)))
                        for m in CANONICAL_MEASUREMENTS}
-    out["shift"] = {k: stats(v) for k, v in res.height_shift.items()}
+    out["shift"] = {k: {**stats(v), "reached": float(np.mean(res.height_reached[k]))} for k, v in res.height_shift.items()}
     # the independent tape
     ind = independent(res.vertices, faces, table, idx)
     out["tape_failures"] = ind.pop("failures")
@@ -168,7 +169,10 @@ def run_gender(g: str, args) -> dict:
     groups = {m: (m,) for m in CV_SINGLE}
     groups[TEN_ONLY] = tuple(m for m in names if m not in CANONICAL_MEASUREMENTS)
     for group, held in groups.items():
-        fit = synthesize({m: table.values[m][cv_idx] for m in names if m not in held}, genders[: len(cv_idx)])
+        given = {m: table.values[m][cv_idx] for m in names if m not in held}
+        fit = synthesize(given, genders[: len(cv_idx)])
+        # what any linear predictor from the given measurements can do: the prior's conditional std
+        _, cond_std = predict(given, genders[: len(cv_idx)])
         rows = {}
         for m in held:
             if m in TRUNK_GIRTH_AT:  # a trunk girth: the independent tape at the row's ANSUR height
@@ -176,7 +180,7 @@ def run_gender(g: str, args) -> dict:
                 ours = np.array([safe_girth(v, faces, table.values[h][i]) for v, i in zip(fit.vertices, cv_idx)])
             else:
                 ours = np.array([measure(v, names=[m])[m] for v in fit.vertices])
-            rows[m] = stats(ours - table.values[m][cv_idx])
+            rows[m] = {**stats(ours - table.values[m][cv_idx]), "cond_std": float(np.median(cond_std[m]))}
         out["cv"][group] = rows
     return out
 
@@ -246,17 +250,21 @@ def render(res: dict, meta: dict) -> list[str]:
     L.append("| synthesis time per body, wall (CPU), 1 thread | " + " | ".join(
         f"{res[g]['wall_s'] / res[g]['n']:.2f} s ({res[g]['cpu_s'] / res[g]['n']:.2f} s)" for g in G) + " |")
     for k in res["male"]["shift"]:
-        L.append(f"| re-map shift at {k}: median / p90 mm, knot used | " + " | ".join(
+        L.append(f"| re-map shift at {k}: median / p90 mm, knot used, reached the person | " + " | ".join(
             f"{res[g]['shift'][k]['median']:.1f} / {res[g]['shift'][k]['p90']:.1f}, "
-            f"{res[g]['shift'][k]['n'] / res[g]['n']:.0%}" for g in G) + " |")
+            f"{res[g]['shift'][k]['n'] / res[g]['n']:.0%}, {res[g]['shift'][k].get('reached', float('nan')):.0%}"
+            for g in G) + " |")
     L += ["", f"### Cross-validation: measurements withheld from the fit ({res['male']['cv_n']} men, "
           f"{res['female']['cv_n']} women of the same rows)", "",
           "Each measurement of the first rows is left out of the targets alone, the body fitted to the rest, and "
           "the left-out one measured on it (trunk girths by the independent tape at ANSUR's heights); the last "
           "rows fit the ten canonical measurements only and measure all the others (what a table of the ten "
-          "gives a designer).", "",
-          "| withheld | measurement | men median | p90 | ≤ 10 mm | ≤ 15 mm | bias | women median | p90 | ≤ 10 mm | ≤ 15 mm | bias |",
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+          "gives a designer). The fit uses the population prior (`body/prior.py`: each missing measurement's "
+          "conditional mean given the row's others, a weak target). σ|given: the prior's conditional std of the "
+          "withheld measurement given the others (mm); the best linear predictor from them has a median |error| of 0.674 σ "
+          "(for Gaussian errors): the floor of what a prior like this one can give.", "",
+          "| withheld | measurement | men median | p90 | ≤ 10 mm | ≤ 15 mm | bias | σ\\|given | women median | p90 | ≤ 10 mm | ≤ 15 mm | bias | σ\\|given |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for group, rows in res["male"]["cv"].items():
         for m in rows:
             group_label = "alone" if group != TEN_ONLY else TEN_ONLY
@@ -264,7 +272,7 @@ def render(res: dict, meta: dict) -> list[str]:
             for g in G:
                 s = res[g]["cv"][group][m]
                 cells += [f"{s['median']:.1f}", f"{s['p90']:.1f}", fmt_pct(s["within10"]), fmt_pct(s["within15"]),
-                          f"{s['bias']:+.1f}"]
+                          f"{s['bias']:+.1f}", f"{s.get('cond_std', float('nan')):.1f}"]
             L.append(f"| {group_label} | {m} | " + " | ".join(cells) + " |")
     L += ["", END]
     return L

@@ -69,20 +69,23 @@ def test_remap_puts_the_landmarks_at_the_heights_and_keeps_horizontal_sections(t
     assert heads.shape == template.bone_heads.shape
 
 
-def test_remap_skips_impossible_knots(template):
+def test_remap_clamps_impossible_knots(template):
     from bodyatlas.body.heights import MAX_STRETCH, landmark_heights, remap_heights
     from bodyatlas.body.landmarks import LANDMARKS
 
     v = template.vertices
     h = landmark_heights(v)
-    # a buttock 1 mm above the crotch would squash the hips 70-fold: that knot is left out, the rest kept
+    # a buttock 1 mm above the crotch would squash the hips 70-fold: that knot goes as low as MAX_STRETCH
+    # allows (the band crotch-buttock squashed exactly MAX_STRETCH-fold), the rest are reached
     crotch = float(v[LANDMARKS["crotch"], 2] - v[:, 2].min())
     person = {"inseam": crotch, "buttock_height": crotch + 1.0, "waist_height": h["waist_height"] + 10}
     w, _, (zk, hk, used) = remap_heights(v, person)
-    assert used == ["inseam", "waist_height"]
+    assert used == ["inseam", "buttock_height", "waist_height"]
     slopes = np.diff(hk) / np.diff(zk)
-    assert np.all(slopes >= 1 / MAX_STRETCH) and np.all(slopes <= MAX_STRETCH)
-    assert landmark_heights(w)["waist_height"] == pytest.approx(h["waist_height"] + 10, abs=1e-6)
+    assert np.all(slopes >= 1 / MAX_STRETCH - 1e-9) and np.all(slopes <= MAX_STRETCH + 1e-9)
+    after = landmark_heights(w)
+    assert after["buttock_height"] - crotch == pytest.approx((h["buttock_height"] - crotch) / MAX_STRETCH, abs=1e-6)
+    assert after["waist_height"] == pytest.approx(h["waist_height"] + 10, abs=1e-6)
     same, _, (_, _, none) = remap_heights(v, {})  # no knot: the body is unchanged
     assert none == [] and np.allclose(same, v)
 
@@ -131,10 +134,10 @@ def test_trunk_girths_at_ansur_heights_by_the_independent_tape(bodies, people, t
     for g, k in TRUNK.items():
         tape_g = np.array([tape.trunk_girth(v, template.faces, targets[k][i]) for i, v in enumerate(bodies.vertices)])
         assert np.mean(np.abs(tape_g - targets[g]) <= 15.0) >= 0.9, (g, np.round(tape_g - targets[g]))
-        # where the re-map placed the landmark at the row's height (its knot was used), the two tapes agree;
-        # a knot is left out when the person's height would squash the body more than MAX_STRETCH (a man whose
-        # buttock point ANSUR puts 10-25 mm above his crotch), and there they may not
-        placed = np.isfinite(bodies.height_shift[k])
+        # where the re-map placed the landmark at the row's height, the two tapes agree; a knot is clamped short
+        # of it when the person's height would squash the body more than MAX_STRETCH (a man whose buttock point
+        # ANSUR puts 5-25 mm above his crotch), and there they may not
+        placed = bodies.height_reached[k]
         assert placed.mean() >= 0.8, k
         assert np.max(np.abs(tape_g - bodies.achieved[g])[placed]) <= 5.0, (g, np.round(tape_g - bodies.achieved[g], 1))
 
@@ -159,21 +162,32 @@ def test_landmark_heights_are_the_persons(bodies, people, template):
 
 
 def test_without_height_targets_the_women_are_wrong_where_ansur_measured(ansur_dir, template):
-    """The failure the check exists for (issue 18): fitted to the ten only, the women's girths are right at the
-    template's landmarks but far off at ANSUR's heights, and the independent tape says so."""
+    """The failure the check exists for (issue 18): fitted to the ten only and without the population prior, the
+    women's girths are right at the template's landmarks but far off at ANSUR's heights, and the independent
+    tape says so; with the prior (the default: the missing heights predicted from the ten and re-mapped to)
+    most of them are where ANSUR measured them."""
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS
     from bodyatlas.body.synthesis import synthesize
 
     targets, genders = _rows(ansur_dir, 5, 3, CANONICAL_MEASUREMENTS + ("waist_height", "chest_height"))
     women = slice(5, 10)
-    res = synthesize({m: targets[m][women] for m in CANONICAL_MEASUREMENTS}, genders[women])
+    ten = {m: targets[m][women] for m in CANONICAL_MEASUREMENTS}
+
+    def misses(res):
+        bad = 0
+        for g, k in (("waist_girth", "waist_height"), ("chest_girth", "chest_height")):
+            tape_g = np.array([tape.trunk_girth(v, template.faces, targets[k][women][i])
+                               for i, v in enumerate(res.vertices)])
+            bad += np.sum(np.abs(tape_g - targets[g][women]) > 15.0)
+        return bad
+
+    res = synthesize(ten, genders[women], population_prior=0)
     assert not res.height_shift  # no height target, no re-map
-    bad = 0
-    for g, k in (("waist_girth", "waist_height"), ("chest_girth", "chest_height")):
-        tape_g = np.array([tape.trunk_girth(v, template.faces, targets[k][women][i])
-                           for i, v in enumerate(res.vertices)])
-        bad += np.sum(np.abs(tape_g - targets[g][women]) > 15.0)
-    assert bad >= 5, bad  # of 10 girths
+    assert misses(res) >= 5  # of 10 girths
+    with_prior = synthesize(ten, genders[women])
+    assert set(with_prior.height_shift) >= {"waist_height", "chest_height"}  # predicted heights are knots
+    assert set(with_prior.achieved) == set(CANONICAL_MEASUREMENTS)  # judged on the given ten only
+    assert misses(with_prior) <= 3, misses(with_prior)
 
 
 def test_height_targets_are_validated():

@@ -40,6 +40,14 @@ def synthesized(ansur_sample):
     return synthesize(targets, genders)
 
 
+@pytest.fixture(scope="module")
+def synthesized_without_prior(ansur_sample):
+    from bodyatlas.body.synthesis import synthesize
+
+    targets, genders = ansur_sample
+    return synthesize({m: v[:3] for m, v in targets.items()}, genders[:3], population_prior=0)
+
+
 def test_fidelity_on_ansur_rows(synthesized, ansur_sample):
     """Most people within the issue's tolerances (the 90 % figure is measured on hundreds in the benchmark)."""
     targets, genders = ansur_sample
@@ -393,18 +401,19 @@ def test_foot_and_hand_targets_pin_the_extremities(synthesized, limb_synthesized
         assert err.max() <= 5.0, (m, err)
 
 
-def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
+def test_bodies_without_limb_targets_are_unchanged(synthesized_without_prior, limb_sample):
     """Ten targets: the same 17 local changes as before; a NaN limb target: that body is fitted as without it."""
     from bodyatlas.body.synthesis import LOCAL_CHANGES, synthesize
 
-    assert all(tuple(p["local_changes"]) == LOCAL_CHANGES for p in synthesized.params)
+    assert all(tuple(p["local_changes"]) == LOCAL_CHANGES for p in synthesized_without_prior.params)
     targets, genders = limb_sample
     rows = [0, 7]
     mixed = {m: v[rows].copy() for m, v in targets.items()}
     for m in LIMBS:
         mixed[m][0] = np.nan  # row 0: no limb girths
-    res = synthesize(mixed, [genders[i] for i in rows])
-    alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]])
+    # without the population prior (which would fill row 0's missing limbs with predictions)
+    res = synthesize(mixed, [genders[i] for i in rows], population_prior=0)
+    alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]], population_prior=0)
     assert tuple(res.params[0]["local_changes"]) == LOCAL_CHANGES  # its limb changes stayed out
     assert "measure-thigh-circ-incr" in res.params[1]["local_changes"]
     assert np.abs(res.vertices[0] - alone.vertices[0]).max() < 0.5  # mm

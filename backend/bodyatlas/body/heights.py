@@ -16,7 +16,7 @@ at the last slope. Properties that make it honest:
   girth at the person's omphalion height, and every horizontal girth and breadth is unchanged;
 * it keeps the topology and is smooth (no fold: f' > 0), and only stretches or compresses the
   body vertically between landmarks (`MAX_STRETCH`: a segment's scale f' stays within
-  [1 / MAX_STRETCH, MAX_STRETCH]; a knot that would need more is left out, see `knot_heights`);
+  [1 / MAX_STRETCH, MAX_STRETCH]; a knot that would need more is clamped there, see `knot_heights`);
 * the arms are not stretched: an arm vertex (skin weight on an arm bone, `a_v`) moves by the
   shoulder's displacement, d_v = (1 - a_v) (f(z_v) - z_v) + a_v (f(z_s) - z_s), z_s the
   acromion's height, so arm lengths and girths are unchanged and the arm follows the shoulder (the
@@ -72,8 +72,10 @@ def knot_heights(body_z: dict[str, float], person: dict[str, float]) -> tuple[np
     from the body's heights and the person's (NaN: unknown).
 
     Knots are taken bottom to top from `HEIGHT_KNOTS` where both heights are known; a knot that
-    is not above the last kept one by `MIN_KNOT_GAP_MM` on both, or whose segment would need a
-    scale beyond `MAX_STRETCH`, is skipped (the map then interpolates across it).
+    is not above the last kept one by `MIN_KNOT_GAP_MM` on the body is skipped (the map then
+    interpolates across it); one whose segment would need a scale dh / dz beyond `MAX_STRETCH` is
+    clamped there, H = H_prev + dz clip(dh / dz, 1 / MAX_STRETCH, MAX_STRETCH), as near the person's
+    height as the stretch allows (men whose `buttockheight` ANSUR puts 5-25 mm above `crotchheight`).
     """
     zs, hs, used = [0.0], [0.0], []
     for k in HEIGHT_KNOTS:
@@ -81,10 +83,11 @@ def knot_heights(body_z: dict[str, float], person: dict[str, float]) -> tuple[np
         if not (np.isfinite(z) and np.isfinite(h)):
             continue
         dz, dh = z - zs[-1], h - hs[-1]
-        if dz < MIN_KNOT_GAP_MM or dh < MIN_KNOT_GAP_MM or not 1 / MAX_STRETCH <= dh / dz <= MAX_STRETCH:
+        if dz < MIN_KNOT_GAP_MM:
             continue
+        # a segment that would need more than MAX_STRETCH: its knot goes as far towards the person as allowed
         zs.append(z)
-        hs.append(h)
+        hs.append(hs[-1] + dz * float(np.clip(dh / dz, 1 / MAX_STRETCH, MAX_STRETCH)))
         used.append(k)
     return np.asarray(zs), np.asarray(hs), used
 

@@ -32,8 +32,15 @@ Landmark heights (`names.HEIGHT_TARGETS`: the malleolus, knee, buttock, waist (o
 points), axilla, suprasternale and cervicale heights) are targets too, fitted by the length controls
 (proxies on their own few vertices, `point_measure`); after the fit the vertical re-map
 (`heights.remap_heights`) places those that are knots exactly at the person's heights, and a second
-round refits the other targets on the re-mapped body. The Jacobian is taken per measurement through
-only the vertices that measurement touches (d m / d vertices on the detached vertices, then the
+round refits the other targets on the re-mapped body, each target still outside its tolerance weighing
+up to `MISS_BOOST` times more (w_m <- w_m min((|err_m| / tol_m)^2, MISS_BOOST)).
+
+A measurement of `names.MEASUREMENTS` the row lacks is a weak target at the population prior's
+prediction (`prior.predict`: the conditional Gaussian mean given the row's measurements, weight
+min((s / sigma)^2, PRIOR_MAX_WEIGHT), sigma its conditional std, s = `POPULATION_PRIOR_MM`), so what a
+table does not give follows the population instead of wherever the free parameters drift.
+
+The Jacobian is taken per measurement through only the vertices that measurement touches (d m / d vertices on the detached vertices, then the
 blendshapes of those vertices), which gives the same fit for a fraction of the cost.
 """
 
@@ -97,6 +104,12 @@ PHENOTYPE_BOUNDS = {"gender": (0.0, 1.0), "age": (0.6, 0.95), "muscle": (0.0, 1.
 # phenotype at a bound costs what a k / 2 mm miss does. Without it a fit missing some measurements (a
 # table without girths, the cross-validation) drives phenotypes to their bounds (chests 100-280 mm small).
 PHENOTYPE_PRIOR = 0.0
+# The population prior (body/prior.py): a measurement a row lacks is fitted at its conditional mean with
+# weight min((s / sigma)^2, PRIOR_MAX_WEIGHT), s = POPULATION_PRIOR_MM, sigma its conditional std.
+POPULATION_PRIOR_MM = 3.0
+PRIOR_MAX_WEIGHT = 0.1
+# after a round, a target outside its tolerance weighs up to this many times more in the next
+MISS_BOOST = 10.0
 GENDER_VALUE = {"male": 0.0, "female": 1.0}  # Anny's gender anchors are ("male", "female")
 
 # Success tolerances (mm): the issue's acceptance figures; the other measurements (thigh and calf too) get 15 mm.
@@ -116,8 +129,11 @@ class SynthesisResult:
     success: np.ndarray
     genders: list[str | None] = field(default_factory=list)
     bone_heads: np.ndarray | None = None  # (n, 104, 3) mm, the skeleton's joints (for GLB export)
-    # {height knot: (n,) mm} the vertical re-map moved each landmark by (person - fitted body; NaN: no knot)
+    # {height knot: (n,) mm} the vertical re-map moved each landmark by (NaN: no knot)
     height_shift: dict[str, np.ndarray] = field(default_factory=dict)
+    # {height knot: (n,) bool} the landmark reached the person's height (False: no knot, or one clamped at
+    # heights.MAX_STRETCH short of it)
+    height_reached: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def errors(self) -> dict[str, np.ndarray]:
@@ -459,9 +475,9 @@ def _phen_matrix(torch, raw_free, raw_gender, gender_fixed, labels):
 
 
 def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps: int = 14,
-               rounds: int | None = None, refine_steps: int = 3, damping: float = 1e-2,
+               rounds: int | None = None, refine_steps: int = 6, damping: float = 1e-2,
                regularisation: float = 4.0, phenotype_prior: float = PHENOTYPE_PRIOR, return_vertices: bool = True,
-               batch_size: int = 250,
+               batch_size: int = 250, population_prior: float = POPULATION_PRIOR_MM,
                progress=None) -> SynthesisResult:
     """Fit one Anny body per row of `targets` ({name: (n,) mm}); `genders` 'male' | 'female' | None.
 
@@ -478,6 +494,12 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     those among `heights.HEIGHT_KNOTS`, placed exactly by the vertical re-map (`heights.remap_heights`);
     the bodies returned and measured are the re-mapped ones. `rounds` defaults to 2 then (the
     second round refits the other targets on the re-mapped body: c_m = tape(re-mapped) - proxy), else 1.
+
+    `population_prior` s (mm, 0: off): every measurement of `names.MEASUREMENTS` a row lacks is predicted
+    from the ones it has by the population prior (`prior.predict`, the conditional Gaussian) and fitted as a
+    weak target of weight min((s / sigma)^2, PRIOR_MAX_WEIGHT), sigma its conditional std (a given target
+    weighs 1 or 0.3); predicted heights are re-map knots like given ones. The result's targets, achieved
+    values and success are the given targets' only.
     """
     names = [m for m in MEASUREMENTS if m in targets]
     unknown = set(targets) - set(MEASUREMENTS)
@@ -496,14 +518,19 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     if not names:
         raise ValueError("synthesis needs at least one target measurement")
     tg = {m: tg[m] for m in names}
+    fit_tg, weight, given = _with_prior(tg, genders, names, population_prior)
+    fit_names = [m for m in MEASUREMENTS if m in fit_tg]
     if rounds is None:
-        rounds = 2 if any(m in HEIGHT_KNOTS for m in names if m in HEIGHT_MEASUREMENTS) else 1
+        rounds = 2 if any(m in HEIGHT_KNOTS for m in fit_names if m in HEIGHT_MEASUREMENTS) else 1
     parts = []
     for s in range(0, n, batch_size):
         sl = slice(s, min(n, s + batch_size))
-        parts.append(_synthesize_batch({m: a[sl] for m, a in tg.items()}, list(genders[sl]), names, steps,
-                                       rounds, refine_steps, damping, regularisation, phenotype_prior,
-                                       return_vertices))
+        part = _synthesize_batch({m: a[sl] for m, a in fit_tg.items()}, list(genders[sl]), fit_names, steps,
+                                 rounds, refine_steps, damping, regularisation, phenotype_prior,
+                                 return_vertices, {m: w[sl] for m, w in weight.items()},
+                                 {m: g[sl] for m, g in given.items()})
+        part.achieved = {m: part.achieved[m] for m in names}
+        parts.append(part)
         if progress is not None:
             progress(sl.stop - sl.start)
     return SynthesisResult(
@@ -515,6 +542,7 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
         genders=list(genders),
         bone_heads=np.concatenate([p.bone_heads for p in parts]) if return_vertices else None,
         height_shift={k: np.concatenate([p.height_shift[k] for p in parts]) for k in parts[0].height_shift},
+        height_reached={k: np.concatenate([p.height_reached[k] for p in parts]) for k in parts[0].height_reached},
     )
 
 
@@ -525,8 +553,38 @@ def synthesize_one(target: dict[str, float], gender: str | None = None, **kwargs
             "achieved": {k: float(v[0]) for k, v in res.achieved.items()}, "success": bool(res.success[0])}
 
 
-def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, phen_prior, return_vertices):
+def _with_prior(tg, genders, names, scale_mm):
+    """(targets, weights, given): the given targets with the population prior's predictions filled in where a
+    row lacks a measurement (`prior.predict`), {name: (n,) fit weight} (a given target 1, or 0.3 if it has no
+    `TOLERANCE_MM`; a predicted one min((scale / sigma)^2, PRIOR_MAX_WEIGHT)) and {name: (n,) bool given}."""
+    n = len(genders)
+    base = {m: np.full(n, 1.0 if m in TOLERANCE_MM else 0.3) for m in MEASUREMENTS}
+    out = {m: np.array(tg[m], dtype=float) for m in names}
+    weight = {m: np.where(np.isfinite(out[m]), base[m], 0.0) for m in names}
+    given = {m: np.isfinite(out[m]) for m in names}
+    if not scale_mm:
+        return out, {m: base[m] for m in names}, given
+    from bodyatlas.body.prior import predict
+
+    pred, std = predict(out, genders)
+    for m in pred:
+        fill = np.isfinite(pred[m])
+        w_pred = np.minimum((scale_mm / np.maximum(std[m], 1e-3)) ** 2, PRIOR_MAX_WEIGHT)
+        out[m] = np.where(fill, pred[m], out[m]) if m in out else pred[m]
+        weight[m] = np.where(fill, w_pred, weight.get(m, base[m]))
+        given[m] = given.get(m, np.zeros(n, dtype=bool)) & ~fill
+    return out, weight, given
+
+
+def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, phen_prior, return_vertices,
+                      weight, given):
     """Levenberg-Marquardt on all bodies at once: each body's (M x P) Jacobian by M backward passes.
+
+    `weight` {name: (n,)}: the residuals' weights (a predicted target's is small), `given` {name: (n,) bool}
+    False where the target is the prior's prediction (not judged, never boosted); after each round but the
+    last, a target still outside its tolerance has its weight raised by (|error| / tolerance)^2 (at most
+    `MISS_BOOST`x), so the next round trades slack of the targets within tolerance for the ones outside
+    (where Anny's controls saturate, e.g. the sleeve outseam against the sleeve length and shoulder breadth).
 
     The optional targets' local changes are parameters only when a batch has such targets; a
     body with a NaN optional target gets a zero residual and Jacobian column for it (its local
@@ -550,7 +608,9 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         for c in cs if m in names else ():
             free[:, n_free + 1 + local_changes.index(c)] = has[:, names.index(m)]
     gated = bool((free == 0).any())
-    sqrt_w = torch.tensor([1.0 if m in TOLERANCE_MM else 0.3 for m in names], dtype=sub.dtype).sqrt()
+    base_w = np.column_stack([weight[m] for m in names])  # (n, M)
+    given = np.column_stack([given[m] for m in names])  # (n, M) False where the target is the prior's prediction
+    sqrt_w = torch.tensor(base_w, dtype=sub.dtype).sqrt()
     gfix = torch.tensor([GENDER_VALUE.get(g, math.nan) if g is not None else math.nan for g in genders],
                         dtype=sub.dtype)
     theta = torch.zeros(n, n_free + 1 + n_lc, dtype=sub.dtype)
@@ -588,7 +648,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
             vi = (points if kind == "point" else sub).vertices_at(idx, w, lc, columns)
             row = torch.autograd.grad(vi, th, g[:, idx], retain_graph=True, allow_unused=True)[0]
             rows.append(torch.zeros_like(th) if row is None else row)
-        jm = torch.stack(rows, 1) * sqrt_w[:, None]
+        jm = torch.stack(rows, 1) * sqrt_w[..., None]
         rm = (pred + offset - target) * sqrt_w
         # prior on the local changes: sqrt(reg) * l_j, d l / d raw = 1 - l^2
         lcd = lc.detach()
@@ -607,7 +667,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
     knot_names = [k for k in HEIGHT_KNOTS if k in names]
     remapped = any(k in HEIGHT_MEASUREMENTS for k in knot_names)  # stature and inseam alone: no re-map
-    shifts = {}
+    shifts, reached = {}, {}
     mu = torch.full((n,), damping, dtype=sub.dtype)
     r, J, cost, pred = evaluate(theta)
     phen = lc = achieved = None
@@ -631,17 +691,20 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         phen, lc = phen_t.double().numpy(), lc_t.double().numpy()
         verts, heads = full_body(phen, lc, local_changes)
         if remapped:
-            verts, heads, shifts = _remap(verts, heads, tg, knot_names)
+            verts, heads, shifts, reached = _remap(verts, heads, tg, knot_names)
         achieved = np.array([[mb[m] for m in names] for mb in (measure(vb, names=names) for vb in verts)])
         if rnd < rounds - 1:
             # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy); not for the
             # re-map's knots, which the length controls keep fitting on the body before the re-map
             offset = torch.as_tensor(achieved, dtype=sub.dtype) - pred
             offset[:, [names.index(k) for k in knot_names]] = 0.0
+            miss = np.nan_to_num(np.abs(achieved - tgm) / tol)  # a given target outside its tolerance weighs more
+            boost = np.where((miss > 1.0) & given, np.minimum(miss ** 2, MISS_BOOST), 1.0)
+            sqrt_w = torch.tensor(base_w * boost, dtype=sub.dtype).sqrt()
             r, J, cost, pred = evaluate(theta)
             mu = torch.full((n,), damping, dtype=sub.dtype)
     err = np.abs(achieved - tgm)
-    success = ((err <= tol) | np.isnan(tgm)).all(axis=1)  # a body is judged on the targets it has
+    success = ((err <= tol) | np.isnan(tgm) | ~given).all(axis=1)  # a body is judged on the targets it has
     frozen = (free[:, n_free + 1:] == 0).numpy()
     params_out = [{"phenotype": {k: round(float(phen[i, j]), 5) for j, k in enumerate(labels)},
                    "local_changes": {a: round(float(lc[i, j]), 5) for j, k in enumerate(local_changes)
@@ -650,21 +713,24 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     return SynthesisResult(vertices=verts if return_vertices else None, params=params_out, target=tg,
                            achieved={m: achieved[:, j] for j, m in enumerate(names)}, success=success,
                            genders=genders, bone_heads=heads if return_vertices else None,
-                           height_shift=shifts if remapped else {})
+                           height_shift=shifts if remapped else {}, height_reached=reached if remapped else {})
 
 
 def _remap(verts, heads, tg, knot_names):
     """The bodies re-mapped vertically onto the rows' knot heights (`heights.remap_heights`), float32 as
-    Anny's, and {knot: (n,) person - body before the re-map (NaN where the knot was not used)}."""
+    Anny's, {knot: (n,) the shift applied, body after - before (NaN where the knot was not used)} and
+    {knot: (n,) whether the landmark reached the person's height}."""
     out_v, out_h = np.empty_like(verts), np.empty_like(heads)
     shifts = {k: np.full(len(verts), np.nan) for k in knot_names}
+    reached = {k: np.zeros(len(verts), dtype=bool) for k in knot_names}
     for i in range(len(verts)):
         person = {k: float(tg[k][i]) for k in knot_names}
         v, h, (zk, hk, used) = remap_heights(verts[i], person, heads[i])
         out_v[i], out_h[i] = v, h
         for k, z0, h0 in zip(used, zk[1:], hk[1:]):
             shifts[k][i] = h0 - z0
-    return out_v, out_h, shifts
+            reached[k][i] = abs(h0 - person[k]) < 1e-6
+    return out_v, out_h, shifts, reached
 
 
 # Measurements that are heights of single vertices above the sole: fitted on `_point_model`'s few vertices.
