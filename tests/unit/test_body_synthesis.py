@@ -72,12 +72,15 @@ def test_achieved_values_are_the_tape_measure_of_the_bodies(synthesized):
 
 
 def test_parameters_are_json_and_rebuild_the_body(synthesized):
+    from bodyatlas.body.heights import apply_height_map
     from bodyatlas.body.model import rest_vertices
 
     p = json.loads(json.dumps(synthesized.params[0]))
     assert p["phenotype"]["gender"] in (0.0, 1.0)
     assert all(-1.0 <= x <= 1.0 for x in p["local_changes"].values())
     v = rest_vertices(p["phenotype"], p["local_changes"])
+    assert "height_remap" in p  # the prior's predicted heights are re-map knots: part of the body
+    v = apply_height_map(v, p["height_remap"]["body_mm"], p["height_remap"]["person_mm"])[0]
     assert np.abs(v - synthesized.vertices[0]).max() < 0.5  # params rounded to 1e-5
 
 
@@ -349,10 +352,13 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
         assert lcs[f"l-{change}-incr"] == lcs[f"r-{change}-incr"]
     # the tied thigh width sets both legs alike, and the parameters (Anny's names) rebuild the body
     assert lcs["l-upperleg-scale-horiz-incr"] == lcs["r-upperleg-scale-horiz-incr"]
+    from bodyatlas.body.heights import apply_height_map
     from bodyatlas.body.model import rest_vertices
 
     p = json.loads(json.dumps(res.params[0]))
-    assert np.abs(rest_vertices(p["phenotype"], p["local_changes"]) - res.vertices[0]).max() < 0.5
+    v = apply_height_map(rest_vertices(p["phenotype"], p["local_changes"]), p["height_remap"]["body_mm"],
+                         p["height_remap"]["person_mm"])[0]
+    assert np.abs(v - res.vertices[0]).max() < 0.5
 
 
 def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, limb_sample, ansur_dir):

@@ -133,7 +133,19 @@ def remap_heights(vertices: np.ndarray, person: dict[str, float], bone_heads: np
     body_z["stature"] = float(v[d["body_vertices"], 2].max() - floor)
     body_z["inseam"] = float(v[LANDMARKS["crotch"], 2] - floor)
     zk, hk, used = knot_heights(body_z, person)
-    f = height_map(zk, hk)
+    v, heads = apply_height_map(v, zk, hk, bone_heads)
+    return v, heads, (zk, hk, used)
+
+
+def apply_height_map(vertices: np.ndarray, z_knots, h_knots, bone_heads: np.ndarray | None = None):
+    """(vertices, bone_heads) of one body (V, 3) moved by the re-map through the knots (z_k, H_k) (heights
+    above the body's sole, as `remap_heights` found them): what rebuilds a synthesised body from its params."""
+    from bodyatlas.body.landmarks import LANDMARKS
+    from bodyatlas.body.measurements import definitions
+
+    v = np.array(vertices, dtype=float)
+    floor = v[definitions()["body_vertices"], 2].min()
+    f = height_map(np.asarray(z_knots, dtype=float), np.asarray(h_knots, dtype=float))
     arm_w, arm_bones = _arm_weights()
     z = v[:, 2] - floor
     z_shoulder = v[LANDMARKS["right_acromion"], 2] - floor
@@ -144,4 +156,4 @@ def remap_heights(vertices: np.ndarray, person: dict[str, float], bone_heads: np
         heads = np.array(bone_heads, dtype=float)
         zh = heads[:, 2] - floor
         heads[:, 2] = floor + zh + (1 - arm_bones) * (f(zh) - zh) + arm_bones * shift_arm
-    return v, heads, (zk, hk, used)
+    return v, heads

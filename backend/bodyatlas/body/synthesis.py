@@ -667,7 +667,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
     knot_names = [k for k in HEIGHT_KNOTS if k in names]
     remapped = any(k in HEIGHT_MEASUREMENTS for k in knot_names)  # stature and inseam alone: no re-map
-    shifts, reached = {}, {}
+    shifts, reached, knots = {}, {}, None
     mu = torch.full((n,), damping, dtype=sub.dtype)
     r, J, cost, pred = evaluate(theta)
     phen = lc = achieved = None
@@ -691,7 +691,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         phen, lc = phen_t.double().numpy(), lc_t.double().numpy()
         verts, heads = full_body(phen, lc, local_changes)
         if remapped:
-            verts, heads, shifts, reached = _remap(verts, heads, tg, knot_names)
+            verts, heads, shifts, reached, knots = _remap(verts, heads, tg, knot_names)
         achieved = np.array([[mb[m] for m in names] for mb in (measure(vb, names=names) for vb in verts)])
         if rnd < rounds - 1:
             # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy); not for the
@@ -710,6 +710,9 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
                    "local_changes": {a: round(float(lc[i, j]), 5) for j, k in enumerate(local_changes)
                                      if not frozen[i, j] for a in anny_labels(k)}}
                   for i in range(n)]
+    if knots is not None:  # the re-map is part of the body: rest_vertices(params) + heights.apply_height_map(knots)
+        for q, k in zip(params_out, knots):
+            q["height_remap"] = k
     return SynthesisResult(vertices=verts if return_vertices else None, params=params_out, target=tg,
                            achieved={m: achieved[:, j] for j, m in enumerate(names)}, success=success,
                            genders=genders, bone_heads=heads if return_vertices else None,
@@ -718,19 +721,21 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
 
 def _remap(verts, heads, tg, knot_names):
     """The bodies re-mapped vertically onto the rows' knot heights (`heights.remap_heights`), float32 as
-    Anny's, {knot: (n,) the shift applied, body after - before (NaN where the knot was not used)} and
-    {knot: (n,) whether the landmark reached the person's height}."""
+    Anny's, {knot: (n,) the shift applied, body after - before (NaN where the knot was not used)},
+    {knot: (n,) whether the landmark reached the person's height} and per body the knots (z_k, H_k)."""
     out_v, out_h = np.empty_like(verts), np.empty_like(heads)
     shifts = {k: np.full(len(verts), np.nan) for k in knot_names}
     reached = {k: np.zeros(len(verts), dtype=bool) for k in knot_names}
+    knots = []
     for i in range(len(verts)):
         person = {k: float(tg[k][i]) for k in knot_names}
         v, h, (zk, hk, used) = remap_heights(verts[i], person, heads[i])
         out_v[i], out_h[i] = v, h
+        knots.append({"body_mm": [round(float(x), 4) for x in zk], "person_mm": [round(float(x), 4) for x in hk]})
         for k, z0, h0 in zip(used, zk[1:], hk[1:]):
             shifts[k][i] = h0 - z0
             reached[k][i] = abs(h0 - person[k]) < 1e-6
-    return out_v, out_h, shifts, reached
+    return out_v, out_h, shifts, reached, knots
 
 
 # Measurements that are heights of single vertices above the sole: fitted on `_point_model`'s few vertices.
