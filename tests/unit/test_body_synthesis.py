@@ -200,8 +200,11 @@ def test_estimated_joints_follow_the_body(synthesized):
         err = np.linalg.norm(est - synthesized.bone_heads[i], axis=1)
         assert np.median(err) < 10.0 and err.max() < 60.0  # mm, against Anny's exact joints
         labels = __import__("bodyatlas.body.template", fromlist=["x"]).load_template().bone_labels
-        for bone in ("upperleg01.L", "lowerleg01.R", "upperarm01.L", "wrist.R"):
-            assert err[labels.index(bone)] < 20.0, bone  # the regressed joints stay close on real bodies
+        # the regressed joints stay close on real bodies; the hip's 25 mm: the re-map (every body has one now that
+        # the prior predicts the heights) squashes the crotch-buttock band up to 2x, the bone head moves with
+        # f(z) at its own height, the regression follows the surface (22 mm on the first body here)
+        for bone, tol in (("upperleg01.L", 25.0), ("lowerleg01.R", 20.0), ("upperarm01.L", 20.0), ("wrist.R", 20.0)):
+            assert err[labels.index(bone)] < tol, bone
 
 
 def test_glb_keeps_skeleton_and_skin(template, synthesized):
@@ -361,15 +364,20 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
     assert np.abs(v - res.vertices[0]).max() < 0.5
 
 
-def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, limb_sample, ansur_dir):
-    """Ten targets only, the men's wrists come out ~2 cm thinner than ANSUR's wrist circumference of the
-    same people; with the wrist target the wrists are within 15 mm (most within 1 mm) and the rest still fits."""
+def test_wrist_target_thickens_the_thin_wrists(synthesized, synthesized_without_prior, limb_synthesized, limb_sample,
+                                              ansur_dir):
+    """Ten targets only and no prior, the men's wrists come out ~2 cm thinner than ANSUR's wrist circumference of
+    the same people; with the prior's predicted wrist (the default) within 10 mm on average; with the wrist target
+    within 15 mm (most within 1 mm) and the rest still fits."""
     from bodyatlas.body.measurements import measure
 
     wrist, genders = _ansur_rows(ansur_dir, 14, 7, ["wrist_girth"])  # the people of `synthesized`
+    bare = np.array([measure(v, names=["wrist_girth"])["wrist_girth"] for v in synthesized_without_prior.vertices])
+    assert genders[:3] == ["male"] * 3
+    assert np.mean(bare - wrist["wrist_girth"][:3]) < -10.0  # the men's arms are thin without it
     free = np.array([measure(v, names=["wrist_girth"])["wrist_girth"] for v in synthesized.vertices])
     men = np.array(genders) == "male"
-    assert np.mean(free[men] - wrist["wrist_girth"][men]) < -10.0  # the men's arms are thin without it
+    assert abs(np.mean(free[men] - wrist["wrist_girth"][men])) < 10.0  # the prior's prediction
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
     # most are exact; one short, heavy man (his forearm's fat change also widens the wrist) is the hard case
@@ -377,15 +385,19 @@ def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, li
     assert all(p["local_changes"]["measure-wrist-circ-incr"] != 0.0 for p in limb_synthesized.params)
 
 
-def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized, limb_sample, ansur_dir):
-    """Without the target the forearms come out 15-20 % thinner than ANSUR's forearm circumference of the
-    same people (ANSUR's is taken with the fist clenched, ours relaxed, but the gap is far larger); with it every
-    forearm is within the 15 mm tolerance, most within 1 mm."""
+def test_forearm_target_thickens_the_thin_forearms(synthesized, synthesized_without_prior, limb_synthesized,
+                                                  limb_sample, ansur_dir):
+    """Without the target or the prior the forearms come out 15-20 % thinner than ANSUR's forearm circumference of
+    the same people (ANSUR's is taken with the fist clenched, ours relaxed, but the gap is far larger); with the
+    prior's prediction within 5 % on average; with the target every forearm is within the 15 mm tolerance, most
+    within 1 mm."""
     from bodyatlas.body.measurements import measure
 
     forearm, _ = _ansur_rows(ansur_dir, 14, 7, ["forearm_girth"])  # the people of `synthesized`
+    bare = np.array([measure(v, names=["forearm_girth"])["forearm_girth"] for v in synthesized_without_prior.vertices])
+    assert np.mean(bare / forearm["forearm_girth"][:3]) < 0.88
     free = np.array([measure(v, names=["forearm_girth"])["forearm_girth"] for v in synthesized.vertices])
-    assert np.mean(free / forearm["forearm_girth"]) < 0.88
+    assert abs(np.mean(free / forearm["forearm_girth"]) - 1.0) < 0.05
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["forearm_girth"] - targets["forearm_girth"])
     assert err.max() <= 15.0 and np.median(err) <= 1.0, err  # the optional targets' tolerance; most are exact
