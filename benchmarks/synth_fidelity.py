@@ -296,6 +296,9 @@ def main() -> int:
 
         torch.set_num_threads(args.threads)
         load_start = os.getloadavg()[0]
+        # the commit of the code this run imports (read now: commits made while it runs are not in it)
+        commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True).stdout.strip()
         res = {}
         for g in ("male", "female"):
             res[g] = run_gender(g, args)
@@ -304,8 +307,6 @@ def main() -> int:
                 args.json.write_text(json.dumps({"partial": res}, indent=1))
             print(f"{g}: {res[g]['n']} bodies in {res[g]['wall_s']:.0f} s, ten within {res[g]['ten_within']:.1%}, "
                   f"mass MAPE {res[g]['mass']['mape']:.2f} %", flush=True)
-        commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True).stdout.strip()
         meta = {"command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/synth_fidelity.py "
                 + " ".join(a for a in sys.argv[1:] if a != "--write-report"),
                 "commit": commit, "cores": os.cpu_count(), "load_start": load_start, "load_end": os.getloadavg()[0]}
