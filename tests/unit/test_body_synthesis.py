@@ -40,6 +40,14 @@ def synthesized(ansur_sample):
     return synthesize(targets, genders)
 
 
+@pytest.fixture(scope="module")
+def synthesized_without_prior(ansur_sample):
+    from bodyatlas.body.synthesis import synthesize
+
+    targets, genders = ansur_sample
+    return synthesize({m: v[:3] for m, v in targets.items()}, genders[:3], population_prior=0)
+
+
 def test_fidelity_on_ansur_rows(synthesized, ansur_sample):
     """Most people within the issue's tolerances (the 90 % figure is measured on hundreds in the benchmark)."""
     targets, genders = ansur_sample
@@ -64,12 +72,15 @@ def test_achieved_values_are_the_tape_measure_of_the_bodies(synthesized):
 
 
 def test_parameters_are_json_and_rebuild_the_body(synthesized):
+    from bodyatlas.body.heights import apply_height_map
     from bodyatlas.body.model import rest_vertices
 
     p = json.loads(json.dumps(synthesized.params[0]))
     assert p["phenotype"]["gender"] in (0.0, 1.0)
     assert all(-1.0 <= x <= 1.0 for x in p["local_changes"].values())
     v = rest_vertices(p["phenotype"], p["local_changes"])
+    assert "height_remap" in p  # the prior's predicted heights are re-map knots: part of the body
+    v = apply_height_map(v, p["height_remap"]["body_mm"], p["height_remap"]["person_mm"])[0]
     assert np.abs(v - synthesized.vertices[0]).max() < 0.5  # params rounded to 1e-5
 
 
@@ -189,8 +200,11 @@ def test_estimated_joints_follow_the_body(synthesized):
         err = np.linalg.norm(est - synthesized.bone_heads[i], axis=1)
         assert np.median(err) < 10.0 and err.max() < 60.0  # mm, against Anny's exact joints
         labels = __import__("bodyatlas.body.template", fromlist=["x"]).load_template().bone_labels
-        for bone in ("upperleg01.L", "lowerleg01.R", "upperarm01.L", "wrist.R"):
-            assert err[labels.index(bone)] < 20.0, bone  # the regressed joints stay close on real bodies
+        # the regressed joints stay close on real bodies; the hip's 25 mm: the re-map (every body has one now that
+        # the prior predicts the heights) squashes the crotch-buttock band up to 2x, the bone head moves with
+        # f(z) at its own height, the regression follows the surface (22 mm on the first body here)
+        for bone, tol in (("upperleg01.L", 25.0), ("lowerleg01.R", 20.0), ("upperarm01.L", 20.0), ("wrist.R", 20.0)):
+            assert err[labels.index(bone)] < tol, bone
 
 
 def test_glb_keeps_skeleton_and_skin(template, synthesized):
@@ -341,47 +355,58 @@ def test_limb_girth_targets_are_hit(limb_synthesized, limb_sample):
         assert lcs[f"l-{change}-incr"] == lcs[f"r-{change}-incr"]
     # the tied thigh width sets both legs alike, and the parameters (Anny's names) rebuild the body
     assert lcs["l-upperleg-scale-horiz-incr"] == lcs["r-upperleg-scale-horiz-incr"]
+    from bodyatlas.body.heights import apply_height_map
     from bodyatlas.body.model import rest_vertices
 
     p = json.loads(json.dumps(res.params[0]))
-    assert np.abs(rest_vertices(p["phenotype"], p["local_changes"]) - res.vertices[0]).max() < 0.5
+    v = apply_height_map(rest_vertices(p["phenotype"], p["local_changes"]), p["height_remap"]["body_mm"],
+                         p["height_remap"]["person_mm"])[0]
+    assert np.abs(v - res.vertices[0]).max() < 0.5
 
 
-def test_wrist_target_thickens_the_thin_wrists(synthesized, limb_synthesized, limb_sample, ansur_dir):
-    """Ten targets only, the men's wrists come out ~2 cm thinner than ANSUR's wrist circumference of the
-    same people; with the wrist target the wrists are within 15 mm (most within 1 mm) and the rest still fits."""
+def test_wrist_target_thickens_the_thin_wrists(synthesized, synthesized_without_prior, limb_synthesized, limb_sample,
+                                              ansur_dir):
+    """Ten targets only and no prior, the men's wrists come out ~2 cm thinner than ANSUR's wrist circumference of
+    the same people; with the prior's predicted wrist (the default) within 10 mm on average; with the wrist target
+    within 15 mm (most within 1 mm) and the rest still fits."""
     from bodyatlas.body.measurements import measure
 
     wrist, genders = _ansur_rows(ansur_dir, 14, 7, ["wrist_girth"])  # the people of `synthesized`
+    bare = np.array([measure(v, names=["wrist_girth"])["wrist_girth"] for v in synthesized_without_prior.vertices])
+    assert genders[:3] == ["male"] * 3
+    assert np.mean(bare - wrist["wrist_girth"][:3]) < -10.0  # the men's arms are thin without it
     free = np.array([measure(v, names=["wrist_girth"])["wrist_girth"] for v in synthesized.vertices])
     men = np.array(genders) == "male"
-    assert np.mean(free[men] - wrist["wrist_girth"][men]) < -10.0  # the men's arms are thin without it
+    assert abs(np.mean(free[men] - wrist["wrist_girth"][men])) < 10.0  # the prior's prediction
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
-    # measured at 6b79234: 11 of 12 within 1.44 mm; the 12th (man 1) 13.05 mm, see the xfail test below
+    # measured at 6b79234 (no prior): 11 of 12 within 1.44 mm, the 12th 13.05 mm; every one within 5 mm below
     assert np.median(err) <= 1.0 and np.sort(err)[-2] <= 2.0 and err.max() <= 15.0, err
     assert all(p["local_changes"]["measure-wrist-circ-incr"] != 0.0 for p in limb_synthesized.params)
 
 
-@pytest.mark.xfail(strict=True, reason="regression since 0e08d27 (forearm_girth target): one man's fit goes wrong")
 def test_every_wrist_within_5_mm(limb_synthesized, limb_sample):
-    """The claim before the forearm target: every wrist within 5 mm. Man 1 of `limb_sample` (1678 mm, chest
-    1179, wrist 172, forearm 312) now ends wrist +13.1, forearm -13.0, stature -14.8 mm; fitted without the
-    forearm target he is wrist -0.1, stature +3.4 mm (6b79234, load 15). Strict: passing again fails here."""
+    """Every wrist within 5 mm. Without the population prior man 1 of `limb_sample` (1678 mm, chest 1179,
+    wrist 172, forearm 312) ended wrist +13.1, forearm -13.0, stature -14.8 mm once the forearm target came in
+    (0e08d27); the prior's weak targets for what his row lacks bring him back inside."""
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["wrist_girth"] - targets["wrist_girth"])
     assert err.max() <= 5.0, err
 
 
-def test_forearm_target_thickens_the_thin_forearms(synthesized, limb_synthesized, limb_sample, ansur_dir):
-    """Without the target the forearms come out 15-20 % thinner than ANSUR's forearm circumference of the
-    same people (ANSUR's is taken with the fist clenched, ours relaxed, but the gap is far larger); with it every
-    forearm is within the 15 mm tolerance, most within 1 mm."""
+def test_forearm_target_thickens_the_thin_forearms(synthesized, synthesized_without_prior, limb_synthesized,
+                                                  limb_sample, ansur_dir):
+    """Without the target or the prior the forearms come out 15-20 % thinner than ANSUR's forearm circumference of
+    the same people (ANSUR's is taken with the fist clenched, ours relaxed, but the gap is far larger); with the
+    prior's prediction within 5 % on average; with the target every forearm is within the 15 mm tolerance, most
+    within 1 mm."""
     from bodyatlas.body.measurements import measure
 
     forearm, _ = _ansur_rows(ansur_dir, 14, 7, ["forearm_girth"])  # the people of `synthesized`
+    bare = np.array([measure(v, names=["forearm_girth"])["forearm_girth"] for v in synthesized_without_prior.vertices])
+    assert np.mean(bare / forearm["forearm_girth"][:3]) < 0.88
     free = np.array([measure(v, names=["forearm_girth"])["forearm_girth"] for v in synthesized.vertices])
-    assert np.mean(free / forearm["forearm_girth"]) < 0.88
+    assert abs(np.mean(free / forearm["forearm_girth"]) - 1.0) < 0.05
     targets, _ = limb_sample
     err = np.abs(limb_synthesized.achieved["forearm_girth"] - targets["forearm_girth"])
     assert err.max() <= 15.0 and np.median(err) <= 1.0, err  # the optional targets' tolerance; most are exact
@@ -403,18 +428,19 @@ def test_foot_and_hand_targets_pin_the_extremities(synthesized, limb_synthesized
         assert err.max() <= 5.0, (m, err)
 
 
-def test_bodies_without_limb_targets_are_unchanged(synthesized, limb_sample):
+def test_bodies_without_limb_targets_are_unchanged(synthesized_without_prior, limb_sample):
     """Ten targets: the same 17 local changes as before; a NaN limb target: that body is fitted as without it."""
     from bodyatlas.body.synthesis import LOCAL_CHANGES, synthesize
 
-    assert all(tuple(p["local_changes"]) == LOCAL_CHANGES for p in synthesized.params)
+    assert all(tuple(p["local_changes"]) == LOCAL_CHANGES for p in synthesized_without_prior.params)
     targets, genders = limb_sample
     rows = [0, 7]
     mixed = {m: v[rows].copy() for m, v in targets.items()}
     for m in LIMBS:
         mixed[m][0] = np.nan  # row 0: no limb girths
-    res = synthesize(mixed, [genders[i] for i in rows])
-    alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]])
+    # without the population prior (which would fill row 0's missing limbs with predictions)
+    res = synthesize(mixed, [genders[i] for i in rows], population_prior=0)
+    alone = synthesize({m: targets[m][rows[:1]] for m in CANONICAL_MEASUREMENTS}, [genders[0]], population_prior=0)
     assert tuple(res.params[0]["local_changes"]) == LOCAL_CHANGES  # its limb changes stayed out
     assert "measure-thigh-circ-incr" in res.params[1]["local_changes"]
     assert np.abs(res.vertices[0] - alone.vertices[0]).max() < 0.5  # mm
