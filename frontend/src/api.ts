@@ -199,28 +199,6 @@ async function failure(r: Response, path: string): Promise<Error> {
   return new ApiError(r.status, `${r.status}: ${message.slice(0, 300)}`);
 }
 
-// The server's routes, read once from its OpenAPI document: a page asks only for what exists,
-// so a missing endpoint shows "not available yet" instead of a 404 in the console.
-let routes: Promise<{ method: string; re: RegExp }[] | null> | null = null;
-function loadRoutes(): Promise<{ method: string; re: RegExp }[] | null> {
-  routes ??= fetch("/openapi.json")
-    .then((r) => (r.ok ? r.json() : null))
-    .then((doc: { paths: Record<string, Record<string, unknown>> } | null) => doc && Object.entries(doc.paths).flatMap(([p, ops]) => {
-      const re = new RegExp(`^${p.replace(/[.*+?^$()|[\]\\]/g, "\\$&").replace(/\\?\{[^}]+\\?\}/g, "[^/]+")}$`);
-      return Object.keys(ops).map((m) => ({ method: m.toUpperCase(), re }));
-    }))
-    .catch(() => null);
-  return routes;
-}
-
-/** Does the server offer `method path` (a concrete path under /api/v1)? Unknown (no OpenAPI) counts as yes. */
-export async function offers(method: string, path: string): Promise<boolean> {
-  const r = await loadRoutes();
-  if (!r) return true;
-  const full = API + path.split("?")[0];
-  return r.some((x) => x.method === method && x.re.test(full));
-}
-
 // An API key (when the server requires one for writes or reads), kept in this browser only.
 const KEY = "bodyatlas.apiKey";
 export const apiKey = {
@@ -233,7 +211,6 @@ function authHeaders(): Record<string, string> {
 }
 
 export async function request<T>(method: string, path: string, body?: unknown): Promise<T> {
-  if (!(await offers(method, path))) throw new NotAvailableError(path);
   const init: RequestInit = { method, headers: authHeaders() };
   if (body instanceof FormData) init.body = body;
   else if (body !== undefined) {
@@ -268,7 +245,6 @@ function items<T>(x: T[] | Page<T> | { items?: T[] }): T[] {
  * (fetch has no upload progress). Resolves with the parsed JSON answer.
  */
 export async function uploadWithProgress<T>(path: string, form: FormData, onProgress: (fraction: number) => void): Promise<T> {
-  if (!(await offers("POST", path))) throw new NotAvailableError(path);
   return new Promise((resolve, reject) => {
     const xhr = new XMLHttpRequest();
     xhr.open("POST", API + path);
@@ -309,12 +285,6 @@ export function normaliseChart(raw: Record<string, unknown>): SizeChart {
 // ------------------------------------------------------------------ endpoints
 export const api = {
   health: () => getJSON<{ status: string; version: string; embedded: boolean; write_requires_key?: boolean; read_requires_key?: boolean }>("/health"),
-  openapiPaths: async (): Promise<Set<string>> => {
-    const r = await fetch("/openapi.json");
-    if (!r.ok) return new Set();
-    return new Set(Object.keys(((await r.json()) as { paths: Record<string, unknown> }).paths).map((p) => p.replace(/^\/api\/v1/, "")));
-  },
-
   // datasets
   listDatasets: (limit = 50, offset = 0) => getJSON<Page<Dataset>>(`/datasets${qs({ limit, offset })}`),
   createDataset: (name: string, kind: DatasetKind) => postJSON<Dataset>("/datasets", { name, kind }),

@@ -21,10 +21,3 @@ def emit(result, as_json: bool, human: str | None = None) -> None:
     else:
         print(human if human is not None else json.dumps(result, indent=2, default=float))
 
-
-def not_implemented(name: str, issue: int):
-    def run(_args) -> int:
-        print(f"bodyatlas {name}: not implemented yet (tracked in issue {issue})", file=sys.stderr)
-        return 2
-
-    return run

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bodyatlas.body.measurements import measure
 from bodyatlas.fitting.io import Scan, as_scan, load_scan
 
 __all__ = ["FitResult", "fit_scan", "load_scan", "Scan"]
@@ -78,11 +79,7 @@ def _max_vertices() -> int:
         return 1_000_000
 
 
-def _measure(vertices: np.ndarray) -> dict | None:
-    try:
-        from bodyatlas.body.measurements import measure
-    except ImportError:
-        return None
+def _measure(vertices: np.ndarray) -> dict:
     try:
         return {k: float(v) for k, v in measure(vertices).items()}
     except Exception as exc:  # a failed measurement must not hide the fit

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bodyatlas.body.landmarks import LANDMARKS
 
 # Height-only points of the measurements, not surface landmarks an operator places on a scan: the
 # axilla is the template's arm-trunk seam, inside the armpit a scanner rarely sees (pulling the fit
@@ -22,16 +23,6 @@ NOT_FOR_FITTING = frozenset({"left_axilla", "right_axilla"})
 @functools.lru_cache(maxsize=1)
 def landmark_ids() -> dict[str, int]:
     """{name: template vertex id} for every landmark the template defines that the fitter uses."""
-    try:
-        from bodyatlas.body.landmarks import LANDMARKS
-    except ImportError:  # landmarks module not available: the few that need no anatomy rules
-        from bodyatlas.body.template import load_template
-
-        t = load_template()
-        v, body = t.vertices, np.flatnonzero(t.component_labels == 0)
-        return {"top_of_head": int(body[np.argmax(v[body, 2])]),
-                "left_dactylion": int(body[np.argmax(v[body, 0])]),
-                "right_dactylion": int(body[np.argmin(v[body, 0])])}
     return {str(k): int(v) for k, v in dict(LANDMARKS).items() if k not in NOT_FOR_FITTING}
 
 

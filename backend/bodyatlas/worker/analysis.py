@@ -11,6 +11,12 @@ import json
 
 import numpy as np
 
+from bodyatlas.body.measurements import measure
+from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.manifold import quality as quality_mod
+from bodyatlas.manifold import registry
+from bodyatlas.population import clusters as clusters_mod
+from bodyatlas.population import representatives as reps_mod
 from bodyatlas.store.models import Body
 from bodyatlas.store.repositories import BodyRepository
 from bodyatlas.worker.context import blobs, store
@@ -18,8 +24,6 @@ from bodyatlas.worker.context import blobs, store
 
 def _features(bodies: list[Body], kind: str) -> tuple[list[Body], np.ndarray]:
     if kind == "measurements":
-        from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-
         names = [n for n in CANONICAL_MEASUREMENTS if all(n in (b.measurements or {}) for b in bodies)]
         if not names:
             raise ValueError("the bodies have no measurements in common to analyse")
@@ -34,16 +38,7 @@ def _features(bodies: list[Body], kind: str) -> tuple[list[Body], np.ndarray]:
 
 
 def analyse_dataset(dataset_id: str, analysis_id: str, params: dict, progress) -> dict:
-    from bodyatlas.worker.tasks import CoreMissing, _core, body_vertices, jsonable, store_mesh
-
-    clusters_mod = _core("bodyatlas.population.clusters", "clusters")
-    reps_mod = _core("bodyatlas.population.representatives", "representative bodies")
-    registry = _core("bodyatlas.manifold.registry", "manifold maps")
-    try:
-        quality_mod = _core("bodyatlas.manifold.quality", "map quality")
-    except CoreMissing:
-        quality_mod = None
-    measure = _core("bodyatlas.body.measurements", "body measurements").measure
+    from bodyatlas.worker.tasks import body_vertices, jsonable, store_mesh
 
     with store() as s:
         bodies = [b for b in BodyRepository(s).of_dataset(dataset_id, state="SUCCESS") if b.mesh_key]
@@ -64,7 +59,7 @@ def analyse_dataset(dataset_id: str, analysis_id: str, params: dict, progress) -
     Y = registry.embed(method, X, n_components, labels=labels if method in registry.SUPERVISED else None, **extra)
     Y = np.asarray(Y, dtype=float)
     quality = {}
-    if quality_mod is not None and len(X) > 21:
+    if len(X) > 21:
         progress(0.55, "map quality")
         quality = quality_mod.map_quality(X, Y, k=10)
 

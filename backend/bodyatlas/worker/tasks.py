@@ -12,8 +12,8 @@ any other error ends the body in FAILURE with the error kept on the body and the
 and the stage returns normally so a chord over a dataset still completes. Per-dataset
 work (analysis) runs once no body of the dataset is unfinished: as the callback of a
 chord over the bodies' chains, or, when queued on its own, by re-checking every few
-seconds until they are. The core is imported inside tasks, so importing this module
-(the API does, to queue) stays light.
+seconds until they are. The core modules are plain imports: a missing one fails when
+the worker starts, not in a job.
 """
 
 from __future__ import annotations
@@ -33,7 +33,19 @@ from celery.exceptions import SoftTimeLimitExceeded
 from sqlalchemy import or_, select, update
 from sqlalchemy.exc import InterfaceError, OperationalError
 
+from bodyatlas.body.export import export_mesh, load_body_vertices
+from bodyatlas.body.model import random_phenotype, rest_vertices
+from bodyatlas.body.measurements import measure
+from bodyatlas.body.names import MEASUREMENTS
+from bodyatlas.body.synthesis import synthesize
+from bodyatlas.body.template import load_template
+from bodyatlas.fitting import fit_scan
+from bodyatlas.fitting.io import load_scan
+from bodyatlas.population import enrich
+from bodyatlas.population.enrichment import KEY_MEASUREMENTS
 from bodyatlas.settings import get_settings
+from bodyatlas.sizing.optimize import optimize_chart as optimise
+from bodyatlas.spectrum import PopulationSolver, spectrum
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository, erase_unreferenced
 from bodyatlas.worker.app import celery_app
@@ -55,19 +67,6 @@ _TASK_OF_STAGE = {
     "fit": "bodyatlas.heavy.fit", "synthesise": "bodyatlas.heavy.synthesise", "enrich": "bodyatlas.light.enrich",
     "measure": "bodyatlas.light.measure", "spectrum": "bodyatlas.heavy.spectrum",
 }
-
-
-class CoreMissing(RuntimeError):
-    pass
-
-
-def _core(module: str, what: str):
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise CoreMissing(f"{what} is not available in this build yet ({exc})") from None
 
 
 def _aware(dt: datetime | None) -> datetime | None:
@@ -99,20 +98,14 @@ def jsonable(x):
 
 
 def _template():
-    from bodyatlas.body.template import load_template
-
     return load_template()
 
 
 def body_vertices(body: Body) -> np.ndarray:
-    from bodyatlas.body.export import load_body_vertices
-
     return load_body_vertices(blobs().get(body.mesh_key), _template().n_vertices)
 
 
 def store_mesh(vertices: np.ndarray) -> str:
-    from bodyatlas.body.export import export_mesh
-
     return blobs().put(export_mesh(np.asarray(vertices, dtype=np.float64), _template().faces, "ply"))
 
 
@@ -302,9 +295,6 @@ def _run_work(task, stage, body_id, job_id, work, lo, hi, last, t_task: float) -
         return {"body_id": body_id, "stage": stage, "ok": False}
     except RetryLater as wait:
         raise task.retry(countdown=wait.countdown, max_retries=None)
-    except CoreMissing as exc:
-        _fail(body_id, job_id, stage, str(exc))
-        return {"body_id": body_id, "stage": stage, "ok": False}
     except Exception as exc:  # the error is kept with the job and the body; the worker lives on
         log.exception("%s of body %s failed", stage, body_id)
         _fail(body_id, job_id, stage, public_error(stage, exc, time.perf_counter() - t_task))
@@ -347,12 +337,6 @@ def fit_body(self, body_id: str, job_id: str) -> dict:
 
 
 def _fit(body: Body, progress) -> dict:
-    fitting = _core("bodyatlas.fitting", "scan fitting")
-    fit_scan = getattr(fitting, "fit_scan", None)
-    if fit_scan is None:
-        raise CoreMissing("scan fitting is not available in this build yet (bodyatlas.fitting.fit_scan)")
-    from bodyatlas.fitting.io import load_scan
-
     options = body.params or {}
     progress(0.02, "reading the scan")
     suffix = "." + (body.input_format or "ply")
@@ -408,7 +392,6 @@ def _claim(s, body: Body, claimer: str) -> list[Body] | None:
 
 
 def _synthesise(task, body: Body, progress) -> dict | None:
-    synthesis = _core("bodyatlas.body.synthesis", "synthesis from measurements")
     claimer = task.request.id or body.id
     with store() as s:
         body = s.get(Body, body.id)
@@ -431,19 +414,15 @@ def _synthesise(task, body: Body, progress) -> dict | None:
     genders = [b.gender for b in same]
     progress(0.05, f"synthesising {len(same)} bodies together")
     t0 = time.perf_counter()
-    result = synthesis.synthesize(targets, genders)
+    result = synthesize(targets, genders)
     seconds = time.perf_counter() - t0
     vertices = np.asarray(result.vertices, dtype=np.float64)
-    achieved = getattr(result, "achieved", None) or {}
-    params = getattr(result, "params", None)
     own: dict | None = None
     with store() as s:
         for i, b in enumerate(same):
-            row_params = _row_of(params, i, len(same))
-            success = getattr(result, "success", None)
-            fields = {"mesh_key": store_mesh(vertices[i]), "params": row_params, "claimed_by": None,
-                      "report": {"achieved": {k: float(np.asarray(v)[i]) for k, v in achieved.items()},
-                                 "within_tolerance": None if success is None else bool(np.asarray(success)[i]),
+            fields = {"mesh_key": store_mesh(vertices[i]), "params": jsonable(result.params[i]), "claimed_by": None,
+                      "report": {"achieved": {k: float(v[i]) for k, v in result.achieved.items()},
+                                 "within_tolerance": bool(result.success[i]),
                                  "synthesis_seconds_per_body": round(seconds / len(same), 3),
                                  "batch_size": len(same)}}
             if b.id == body.id:
@@ -457,27 +436,6 @@ def _synthesise(task, body: Body, progress) -> dict | None:
     return own
 
 
-def _row_of(params, i: int, n: int):
-    """Row i of batched parameters (a dict of arrays, an array, or a list of dicts)."""
-    if params is None:
-        return None
-    if isinstance(params, dict):
-        out = {}
-        for k, v in params.items():
-            a = np.asarray(v) if not isinstance(v, dict) else None
-            if isinstance(v, dict):
-                out[k] = _row_of(v, i, n)
-            elif a is not None and a.ndim >= 1 and len(a) == n:
-                out[k] = jsonable(a[i])
-            else:
-                out[k] = jsonable(v)
-        return out
-    if isinstance(params, (list, tuple)) and len(params) == n:
-        return jsonable(params[i])
-    a = np.asarray(params)
-    return jsonable(a[i]) if a.ndim >= 1 and len(a) == n else None
-
-
 # ---- measure --------------------------------------------------------------------------
 @celery_app.task(name="bodyatlas.light.measure", max_retries=_max_retries(), **_RETRY)
 def measure_body(self, body_id: str, job_id: str) -> dict:
@@ -485,10 +443,7 @@ def measure_body(self, body_id: str, job_id: str) -> dict:
 
 
 def _measure(body: Body, progress) -> dict:
-    measurements = _core("bodyatlas.body.measurements", "body measurements")
-    from bodyatlas.body.names import MEASUREMENTS
-
-    values = measurements.measure(body_vertices(body), names=MEASUREMENTS)  # the contract's ten and the optional girths
+    values = measure(body_vertices(body), names=MEASUREMENTS)  # the contract's ten and the optional girths
     return {"measurements": {k: round(float(v), 2) for k, v in values.items()}}
 
 
@@ -502,8 +457,6 @@ _SPECTRUM_SOLVERS: dict = {}  # per worker process: (operator, k) -> bodyatlas.s
 
 
 def spectrum_of(vertices: np.ndarray, operator: str, k: int) -> dict:
-    from bodyatlas.spectrum import PopulationSolver, spectrum
-
     t0 = time.perf_counter()
     # one solver per worker process and (operator, k): the bodies a worker receives share the
     # template's topology, symbolic factorisation and the previous body's spectrum (slice shifts)
@@ -539,10 +492,6 @@ def enrich_body(self, body_id: str, job_id: str) -> dict:
 
 
 def _enrich(body: Body, progress) -> dict:
-    population = _core("bodyatlas.population", "shape enrichment")
-    enrich = getattr(population, "enrich", None)
-    if enrich is None:
-        raise CoreMissing("shape enrichment is not available in this build yet (bodyatlas.population.enrich)")
     with store() as s:
         source = s.get(Body, body.parent_id)
         if source is None or source.mesh_key is None:
@@ -554,8 +503,6 @@ def _enrich(body: Body, progress) -> dict:
         raise ValueError("shape enrichment learns its directions from the body's population: its dataset needs "
                          "at least 3 finished bodies")
     population_vertices = np.stack([body_vertices(b) for b in members])
-    from bodyatlas.population.enrichment import KEY_MEASUREMENTS
-
     measured = None
     if all(b.measurements and all(k in b.measurements for k in KEY_MEASUREMENTS) for b in members):
         measured = {k: np.array([b.measurements[k] for b in members]) for k in KEY_MEASUREMENTS}
@@ -587,9 +534,6 @@ def generate_demo_body(self, job_id: str, body_id: str, seed: int) -> dict:
 
 
 def _generate_demo_body(job, job_id: str, body_id: str, seed: int) -> dict:
-    from bodyatlas.body.export import export_mesh
-    from bodyatlas.body.model import random_phenotype, rest_vertices
-
     template = _template()
     phenotype = random_phenotype(np.random.default_rng(seed))
     job.progress(0.4, "generating the body")
@@ -643,8 +587,6 @@ def _run_analysis(task, analysis_id: str, job_id: str, dataset_id: str, params: 
             raise task.retry(exc=exc, countdown=5)
         log.exception("analysis %s failed", analysis_id)
         return _analysis_failed(analysis_id, job_id, public_error("analysis", exc))
-    except CoreMissing as exc:
-        return _analysis_failed(analysis_id, job_id, str(exc))
     except Exception as exc:
         log.exception("analysis %s failed", analysis_id)
         return _analysis_failed(analysis_id, job_id, public_error("analysis", exc))
@@ -689,7 +631,6 @@ def _optimize(task, job, job_id: str, request: dict) -> dict:
                attempts=(task.request.retries or 0) + 1)
     try:
         from bodyatlas.api.services.charts import dataset_population
-        from bodyatlas.sizing.optimize import optimize_chart as optimise
 
         with store() as s:
             ids, X, _genders = dataset_population(s, request["dataset_id"], request["dims"], request.get("gender"))

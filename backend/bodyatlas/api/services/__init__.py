@@ -6,8 +6,6 @@ Services raise `ServiceError`s (mapped to HTTP statuses by the app) or the core'
 
 from __future__ import annotations
 
-import importlib.util
-
 
 class ServiceError(Exception):
     status = 400
@@ -25,17 +23,7 @@ class Conflict(ServiceError):
     status = 409
 
 
-class CoreUnavailable(ServiceError):
-    """A part of the core this request needs has not been installed or built yet."""
+class Unavailable(ServiceError):
+    """A service this request needs (the task queue) cannot be reached now: 503, the client may retry."""
 
     status = 503
-
-
-def require_core(module: str, what: str, issue: int) -> None:
-    """503 with a message (not a 500) when a core module the route needs is missing."""
-    try:
-        found = importlib.util.find_spec(module) is not None
-    except ModuleNotFoundError:
-        found = False
-    if not found:
-        raise CoreUnavailable(f"{what} is not available in this build yet ({module} is missing; issue {issue})")

@@ -5,10 +5,11 @@ from __future__ import annotations
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import AnalysisCreate, AnalysisOut
-from bodyatlas.api.services import Conflict, NotFound, require_core
+from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.api.services.datasets import queue
 from bodyatlas.api.services.uploads import queue_analysis_rows
-from bodyatlas.store.models import Analysis, Dataset
+from bodyatlas.manifold import registry
+from bodyatlas.store.models import Analysis, Dataset, Job
 from bodyatlas.store.repositories import AnalysisRepository, DatasetRepository
 
 
@@ -58,27 +59,13 @@ def check_map_params(method: str, params: dict, accepted: set[str]) -> None:
 
 
 def check_params(req: AnalysisCreate) -> None:
-    require_core("bodyatlas.manifold.registry", "manifold maps", 6)
-    require_core("bodyatlas.population", "clusters and representative bodies", 6)
-    from bodyatlas.manifold import registry
-
-    names = _method_names(registry)
-    if names and req.method not in names:
-        raise ValueError(f"unknown map method {req.method!r}: use one of {', '.join(sorted(names))}")
+    if req.method not in registry.EMBEDDINGS:
+        raise ValueError(f"unknown map method {req.method!r}: use one of {', '.join(sorted(registry.EMBEDDINGS))}")
     accepted = set(registry.make_embedding(req.method, req.n_components).get_params())
     check_map_params(req.method, req.params, accepted)
     registry.make_embedding(req.method, req.n_components, **req.params)  # bad parameters: ValueError -> 422
     if req.cluster_method not in ("ward", "kmeans", "gmm"):
         raise ValueError(f"unknown cluster method {req.cluster_method!r}: use ward, kmeans or gmm")
-
-
-def _method_names(registry) -> list[str]:
-    for attr in ("METHODS", "REGISTRY", "EMBEDDINGS"):
-        v = getattr(registry, attr, None)
-        if isinstance(v, dict):
-            return list(v)
-    fn = getattr(registry, "available", None) or getattr(registry, "method_names", None)
-    return list(fn()) if callable(fn) else []
 
 
 def create_analysis(s: Session, ds: Dataset, req: AnalysisCreate) -> Analysis:
@@ -93,8 +80,6 @@ def create_analysis(s: Session, ds: Dataset, req: AnalysisCreate) -> Analysis:
 
 
 def analysis_out(s: Session, a: Analysis) -> AnalysisOut:
-    from bodyatlas.store.models import Job
-
     return AnalysisOut.of(a, s.get(Job, a.job_id) if a.job_id else None)
 
 

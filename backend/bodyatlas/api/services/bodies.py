@@ -7,7 +7,7 @@ import json
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import EnrichRequest, MeasurementsOut, SpectrumOut
-from bodyatlas.api.services import Conflict, NotFound, require_core
+from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Body, Job
 from bodyatlas.store.repositories import BodyRepository
@@ -72,7 +72,6 @@ def enrich(s: Session, body: Body, req: EnrichRequest) -> tuple[Body, Job]:
     from bodyatlas.api.services.datasets import queue
     from bodyatlas.worker.tasks import pipeline_task_ids
 
-    require_core("bodyatlas.population", "shape enrichment", 6)
     unknown = [k for k in req.deltas if k not in CANONICAL_MEASUREMENTS]
     if unknown:
         raise ValueError(f"unknown measurement {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")

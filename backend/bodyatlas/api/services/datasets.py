@@ -89,7 +89,7 @@ def new_body_with_job(s: Session, ds: Dataset, source: str, **fields) -> tuple[B
 
 def queue(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = None) -> None:
     """Queue (body_id, job_id, source) chains after the rows are committed."""
-    from bodyatlas.api.services import CoreUnavailable
+    from bodyatlas.api.services import Unavailable
     from bodyatlas.worker.tasks import queue_pipelines
 
     try:
@@ -98,5 +98,5 @@ def queue(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = 
         import logging
 
         logging.getLogger("bodyatlas.api").error("the task queue is unreachable: %s", exc)
-        raise CoreUnavailable(f"the task queue is unreachable: {len(items)} bodies are stored and will be queued "
+        raise Unavailable(f"the task queue is unreachable: {len(items)} bodies are stored and will be queued "
                               "once it is back (the reaper publishes them)") from None

@@ -21,7 +21,7 @@ DEMO_NAME = "Demo population"
 
 def start_demo_if_first_start(settings: Settings) -> str | None:
     """Create and queue the demo dataset unless the store already has datasets. Returns its id."""
-    from bodyatlas.api.services import CoreUnavailable
+    from bodyatlas.api.services import Unavailable
     from bodyatlas.api.services.datasets import create_dataset
     from bodyatlas.api.services.uploads import upload_synthetic
 
@@ -38,7 +38,7 @@ def start_demo_if_first_start(settings: Settings) -> str | None:
         try:
             upload_synthetic(s, ds, settings.demo_n, settings.demo_seed, analyse=True,
                              analysis_params={"method": "sammon", "clusters": 6, "by_gender": True})
-        except CoreUnavailable as exc:
+        except Unavailable as exc:
             DatasetRepository(s).update(ds.id, description=f"The demo could not start: {exc.detail}")
             log.warning("bodyatlas: demo dataset not queued: %s", exc.detail)
             return ds.id

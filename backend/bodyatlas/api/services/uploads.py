@@ -17,8 +17,9 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import (FileResult, MeasurementUploadOut, RowResult, ScanUploadOut, SyntheticOut)
-from bodyatlas.api.services import require_core
 from bodyatlas.api.services.datasets import new_body_with_job, queue, require_kind
+from bodyatlas.body.demo import sample_demo_population
+from bodyatlas.body.tables import read_population_table
 from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import BlobTooLarge, FolderBlobStore
 from bodyatlas.store.models import Analysis, Dataset, Job
@@ -177,10 +178,7 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
 def upload_measurements(s: Session, ds: Dataset, data: bytes, settings: Settings,
                         unit: str | None = None) -> MeasurementUploadOut:
     """Validate a measurement CSV row by row; each valid row becomes a body to synthesise."""
-    from bodyatlas.body.tables import read_population_table
-
     require_kind(ds, "measurements")
-    require_core("bodyatlas.body.synthesis", "synthesis from measurements", 3)
     try:
         table = read_population_table(data, unit=unit, max_rows=settings.max_rows)
     except csv.Error as exc:  # e.g. a cell over the csv module's field limit (131,072 characters)
@@ -206,10 +204,6 @@ def upload_synthetic(s: Session, ds: Dataset, n: int, seed: int, analyse: bool =
                      analysis_params: dict | None = None) -> SyntheticOut:
     """Draw n people from the demo distribution; each becomes a body to synthesise."""
     require_kind(ds, "synthetic")
-    require_core("bodyatlas.body.demo", "the demo distribution", 3)
-    require_core("bodyatlas.body.synthesis", "synthesis from measurements", 3)
-    from bodyatlas.body.demo import sample_demo_population
-
     targets, genders = sample_demo_population(n, seed)
     created = []
     for i in range(n):
