@@ -50,7 +50,8 @@ def main(argv=None) -> int:
     from bodyatlas.settings import get_settings
     from bodyatlas.store.db import session_factory, upgrade
     from bodyatlas.store.models import Body, Dataset, Job
-    from bodyatlas.worker.tasks import pipeline_task_ids, queue_pipelines, store_mesh
+    from bodyatlas.jobs import pipeline_task_ids, queue_pipelines
+    from bodyatlas.worker.context import store_mesh
 
     redis.Redis.from_url(args.redis).flushdb()
     url = get_settings().resolved_database_url

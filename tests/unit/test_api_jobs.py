@@ -143,12 +143,13 @@ def test_the_reaper_requeues_a_stage_whose_worker_is_gone_and_ends_one_out_of_de
 def test_bodies_stored_while_the_broker_is_down_are_published_by_the_reaper(env, monkeypatch):
     """An outbox: commit, publish, then mark published; what was never marked is published later."""
     from bodyatlas.api.app import create_app
-    from bodyatlas.worker import reaper, tasks
+    from bodyatlas import jobs
+    from bodyatlas.worker import reaper
 
     def broker_down(*a, **kw):
         raise ConnectionRefusedError(111, "Connection refused")
 
-    monkeypatch.setattr(tasks, "queue_pipelines", broker_down)
+    monkeypatch.setattr(jobs, "queue_pipelines", broker_down)
     app = create_app()
     rows = b"id,gender,stature,chest_girth,waist_girth,unit\na,male,1750,980,850,mm\nb,female,1650,900,760,mm\n"
 

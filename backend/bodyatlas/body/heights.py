@@ -56,13 +56,20 @@ MAX_STRETCH = 2.0
 MIN_KNOT_GAP_MM = 15.0
 
 
+@functools.lru_cache(maxsize=1)
+def _body_vertices() -> np.ndarray:
+    """The template's body vertices (component 0: no eyes, teeth or tongue)."""
+    from bodyatlas.body.template import load_template
+
+    return np.flatnonzero(load_template().component_labels == 0)
+
+
 def landmark_heights(vertices: np.ndarray, names=None) -> dict[str, np.ndarray]:
     """{height measurement: (...,) mm above the sole} of bodies (..., V, 3) in template topology."""
     from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.measurements import definitions
 
     v = np.asarray(vertices, dtype=float)
-    floor = v[..., definitions()["body_vertices"], 2].min(axis=-1)
+    floor = v[..., _body_vertices(), 2].min(axis=-1)
     names = tuple(HEIGHT_LANDMARKS) if names is None else tuple(names)
     return {n: v[..., [LANDMARKS[lm] for lm in HEIGHT_LANDMARKS[n]], 2].mean(axis=-1) - floor for n in names}
 
@@ -121,13 +128,12 @@ def remap_heights(vertices: np.ndarray, person: dict[str, float], bone_heads: np
     no knot). `knots` = (z, H, names) as used (z on the body before, H after; the first is the sole).
     """
     from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.measurements import definitions
 
     v = np.array(vertices, dtype=float)
-    d = definitions()
-    floor = v[d["body_vertices"], 2].min()
+    body = _body_vertices()
+    floor = v[body, 2].min()
     body_z = {k: float(x) for k, x in landmark_heights(v, [n for n in HEIGHT_KNOTS if n in HEIGHT_LANDMARKS]).items()}
-    body_z["stature"] = float(v[d["body_vertices"], 2].max() - floor)
+    body_z["stature"] = float(v[body, 2].max() - floor)
     body_z["inseam"] = float(v[LANDMARKS["crotch"], 2] - floor)
     zk, hk, used = knot_heights(body_z, person)
     f = height_map(zk, hk)

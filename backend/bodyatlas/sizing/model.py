@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS, PLAUSIBLE_RANGE_MM
-from bodyatlas.units import LENGTH_UNITS, MM_PER_UNIT
+from bodyatlas.units import LENGTH_UNITS, MM_PER_UNIT, check_unit
 
 # Float slack when bounds and measurements went through different unit conversions.
 _EPS_MM = 1e-6
@@ -226,14 +226,10 @@ class SizeChart:
     # ---------------------------------------------------------------- conversion
     def to_dict(self, unit: str | None = None) -> dict:
         """The design notes' JSON contract (values in `unit`, default the chart's unit)."""
-        from bodyatlas.sizing.io import chart_to_dict
-
         return chart_to_dict(self, unit)
 
     def in_unit(self, unit: str) -> "SizeChart":
         """The same chart with its values expressed in another unit."""
-        from bodyatlas.sizing.io import chart_from_dict
-
         return chart_from_dict(self.to_dict(unit))
 
 
@@ -245,3 +241,51 @@ def _number(v, what: str) -> float:
     if not math.isfinite(x):
         raise ValueError(f"{what} is not a finite number: {v!r}")
     return x
+
+
+_DECIMALS = {"in": 4, "cm": 3, "mm": 2}
+
+
+# ------------------------------------------------------------------------- JSON
+def chart_from_dict(data: dict) -> SizeChart:
+    """Validate a chart given as the JSON contract's dict."""
+    if not isinstance(data, dict):
+        raise ValueError("a size chart must be a JSON object with name, unit, dims, allowance and sizes")
+    for key in ("unit", "dims", "sizes"):
+        if key not in data:
+            raise ValueError(f"the size chart has no {key!r}")
+    meta = dict(data.get("meta") or {}) if isinstance(data.get("meta"), dict) else {}
+    if "description" in data:
+        meta["description"] = data["description"]
+    return SizeChart.create(data.get("name"), data["unit"], data["dims"], data["sizes"],
+                            data.get("allowance") or {}, meta=meta)
+
+
+def chart_to_dict(chart: SizeChart, unit: str | None = None) -> dict:
+    """The chart as the JSON contract's dict, values in `unit` (default: the chart's unit)."""
+    u = check_unit(unit or chart.unit)
+    f = MM_PER_UNIT[chart.unit] / MM_PER_UNIT[u]
+    nd = _DECIMALS[u]
+
+    def r(v):
+        x = round(float(v) * f, nd)
+        return int(x) if x == int(x) else x
+
+    out = {"name": chart.name}
+    if chart.meta.get("description"):
+        out["description"] = chart.meta["description"]
+    out.update({
+        "unit": u,
+        "dims": list(chart.dims),
+        "allowance": {d: r(chart.allowance[d]) for d in chart.dims},
+        "sizes": [],
+    })
+    for s in chart.sizes:
+        entry = {"label": s.label, "ranges": {d: [r(s.ranges[d][0]), r(s.ranges[d][1])] for d in chart.dims}}
+        if s.representative is not None:
+            entry["representative"] = s.representative
+        out["sizes"].append(entry)
+    extra = {k: v for k, v in chart.meta.items() if k != "description"}
+    if extra:  # provenance (method, training fit, cluster sizes...) kept apart from the contract's keys
+        out["meta"] = extra
+    return out

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyatlas.sizing.model import SizeChart
+from bodyatlas.sizing.model import SizeChart, chart_from_dict
 from bodyatlas.units import MM_PER_UNIT, check_unit
 
 _MAX_PEOPLE = 20_000
@@ -299,7 +299,5 @@ def optimize_chart(X_mm, dims, widths, unit: str = "in", n_sizes: int = 6, allow
         for s in d["sizes"]:
             if s["label"] in reps:
                 s["representative"] = reps[s["label"]]
-        from bodyatlas.sizing.io import chart_from_dict
-
         chart = chart_from_dict(d)
     return chart

@@ -19,7 +19,7 @@ from bodyatlas.population import clusters as clusters_mod
 from bodyatlas.population import representatives as reps_mod
 from bodyatlas.store.models import Body
 from bodyatlas.store.repositories import BodyRepository
-from bodyatlas.worker.context import blobs, store
+from bodyatlas.worker.context import blobs, body_vertices, jsonable, store, store_mesh
 
 
 def _features(bodies: list[Body], kind: str) -> tuple[list[Body], np.ndarray]:
@@ -38,8 +38,6 @@ def _features(bodies: list[Body], kind: str) -> tuple[list[Body], np.ndarray]:
 
 
 def analyse_dataset(dataset_id: str, analysis_id: str, params: dict, progress) -> dict:
-    from bodyatlas.worker.tasks import body_vertices, jsonable, store_mesh
-
     with store() as s:
         bodies = [b for b in BodyRepository(s).of_dataset(dataset_id, state="SUCCESS") if b.mesh_key]
     if len(bodies) < 3:

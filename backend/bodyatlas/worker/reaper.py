@@ -22,6 +22,7 @@ from datetime import timedelta
 
 from sqlalchemy import func, select
 
+from bodyatlas.jobs import STAGES, requeue_analysis, requeue_body_chain
 from bodyatlas.settings import Settings, get_settings
 from bodyatlas.store.models import Body, Job, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository
@@ -30,20 +31,11 @@ log = logging.getLogger("bodyatlas.reaper")
 
 
 def _requeue_body_chain(job: Job, body: Body, stage: str) -> None:
-    from celery import chain
-
-    from bodyatlas.worker.tasks import _TASK_OF_STAGE, STAGES, celery_app, stage_task_id
-
-    names = [name for name, _, _ in STAGES[body.source]]
-    sigs = [celery_app.signature(_TASK_OF_STAGE[name], args=(body.id, job.id), immutable=True,
-                                 task_id=stage_task_id(job.id, name)) for name in names[names.index(stage):]]
-    chain(*sigs).apply_async()
+    requeue_body_chain(body.id, job.id, body.source, stage)
 
 
 def _requeue_analysis(job: Job) -> None:
-    from bodyatlas.worker.tasks import run_analysis, stage_task_id
-
-    run_analysis.si(job.analysis_id, job.id).apply_async(task_id=stage_task_id(job.id, "analysis"))
+    requeue_analysis(job.analysis_id, job.id)
 
 
 def _end(s, job: Job, message: str) -> None:
@@ -102,8 +94,6 @@ def reap(settings: Settings | None = None) -> dict[str, list[str]]:
 
 def _publish_unpublished(s, settings: Settings, quiet) -> list[str]:
     """The outbox: body chains and analyses committed but never handed to the broker (it was down)."""
-    from bodyatlas.worker.tasks import STAGES
-
     done = []
     q = select(Job).where(Job.state == "PENDING", Job.heartbeat_at.is_(None), Job.created_at < quiet,
                           Job.kind.in_(("body_pipeline", "enrich")))

@@ -19,7 +19,6 @@ the worker starts, not in a job.
 from __future__ import annotations
 
 import contextlib
-import io
 import logging
 import re
 import tempfile
@@ -28,19 +27,18 @@ from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
-from celery import chain, chord, group
 from celery.exceptions import SoftTimeLimitExceeded
 from sqlalchemy import or_, select, update
 from sqlalchemy.exc import InterfaceError, OperationalError
 
-from bodyatlas.body.export import export_mesh, load_body_vertices
+from bodyatlas.body.export import export_mesh
 from bodyatlas.body.model import random_phenotype, rest_vertices
 from bodyatlas.body.measurements import measure
 from bodyatlas.body.names import MEASUREMENTS
 from bodyatlas.body.synthesis import synthesize
-from bodyatlas.body.template import load_template
 from bodyatlas.fitting import fit_scan
 from bodyatlas.fitting.io import load_scan
+from bodyatlas.jobs import STAGES, measured_population
 from bodyatlas.population import enrich
 from bodyatlas.population.enrichment import KEY_MEASUREMENTS
 from bodyatlas.settings import get_settings
@@ -48,110 +46,20 @@ from bodyatlas.sizing.optimize import optimize_chart as optimise
 from bodyatlas.spectrum import PopulationSolver, spectrum
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository, erase_unreferenced
+from bodyatlas.worker import analysis as analysis_mod
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.meshcheck import check_scan_file
-from bodyatlas.worker.context import JobReporter, blobs, bodies_repo, session, store
+from bodyatlas.worker.context import (JobReporter, blobs, bodies_repo, body_vertices, jsonable, store,
+                                      store_mesh, template)
 
 TRANSIENT = (OSError, OperationalError, InterfaceError)
 log = logging.getLogger("bodyatlas.worker")
 CLAIM_TIMEOUT = timedelta(minutes=15)  # a batch claim older than this is presumed dead (its worker was killed)
 
-# Progress share of each stage, per body source: (stage, start, end) on the job's 0-1 scale.
-STAGES = {
-    "scan": [("fit", 0.0, 0.7), ("measure", 0.7, 0.75), ("spectrum", 0.75, 1.0)],
-    "row": [("synthesise", 0.0, 0.5), ("measure", 0.5, 0.6), ("spectrum", 0.6, 1.0)],
-    "demo": [("synthesise", 0.0, 0.5), ("measure", 0.5, 0.6), ("spectrum", 0.6, 1.0)],
-    "enriched": [("enrich", 0.0, 0.8), ("measure", 0.8, 1.0)],
-}
-_TASK_OF_STAGE = {
-    "fit": "bodyatlas.heavy.fit", "synthesise": "bodyatlas.heavy.synthesise", "enrich": "bodyatlas.light.enrich",
-    "measure": "bodyatlas.light.measure", "spectrum": "bodyatlas.heavy.spectrum",
-}
-
-
 def _aware(dt: datetime | None) -> datetime | None:
     if dt is None:
         return None
     return dt if dt.tzinfo else dt.replace(tzinfo=timezone.utc)  # SQLite gives naive datetimes back
-
-
-def jsonable(x):
-    """numpy scalars/arrays and dataclasses -> plain JSON values."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if np.isfinite(v) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if hasattr(x, "__dataclass_fields__"):
-        return jsonable({k: getattr(x, k) for k in x.__dataclass_fields__})
-    if hasattr(x, "to_dict"):
-        return jsonable(x.to_dict())
-    return x
-
-
-def _template():
-    return load_template()
-
-
-def body_vertices(body: Body) -> np.ndarray:
-    return load_body_vertices(blobs().get(body.mesh_key), _template().n_vertices)
-
-
-def store_mesh(vertices: np.ndarray) -> str:
-    return blobs().put(export_mesh(np.asarray(vertices, dtype=np.float64), _template().faces, "ply"))
-
-
-# ------------------------------------------------------------------------------ chains
-def stage_task_id(job_id: str, stage: str) -> str:
-    return f"{job_id}-{stage}"
-
-
-def pipeline_signature(body_id: str, job_id: str, source: str):
-    """The chain of stages of one body; task ids are derived from the job id (cancel revokes them)."""
-    sigs = [celery_app.signature(_TASK_OF_STAGE[stage], args=(body_id, job_id), immutable=True,
-                                 task_id=stage_task_id(job_id, stage)) for stage, _, _ in STAGES[source]]
-    return chain(*sigs)
-
-
-def pipeline_task_ids(job_id: str, source: str) -> list[str]:
-    return [stage_task_id(job_id, stage) for stage, _, _ in STAGES[source]]
-
-
-def queue_pipelines(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = None) -> None:
-    """Queue the chains of (body_id, job_id, source); with `analysis` = (analysis_id, job_id), as a chord.
-
-    The jobs' rows are committed before; once the broker has taken the messages, the jobs
-    are marked published (`heartbeat_at`). A job left unmarked (the broker was down, the
-    process died in between) is published by the reaper: an outbox, so no body is left
-    without its task.
-    """
-    sigs = [pipeline_signature(b, j, src) for b, j, src in items]
-    if analysis is not None:
-        callback = run_analysis.si(*analysis).set(task_id=stage_task_id(analysis[1], "analysis"))
-        if sigs:
-            chord(group(sigs), callback).apply_async()
-        else:
-            callback.apply_async()
-    else:
-        for sig in sigs:
-            sig.apply_async()
-    mark_published([j for _, j, _ in items] + ([analysis[1]] if analysis else []))
-
-
-def mark_published(job_ids: list[str]) -> None:
-    if not job_ids:
-        return
-    with store() as s:
-        s.execute(update(Job).where(Job.id.in_(job_ids), Job.heartbeat_at.is_(None)).values(heartbeat_at=utcnow()))
-        s.commit()
 
 
 # ------------------------------------------------------------------------------ stages
@@ -462,11 +370,11 @@ def spectrum_of(vertices: np.ndarray, operator: str, k: int) -> dict:
     # template's topology, symbolic factorisation and the previous body's spectrum (slice shifts)
     key = (operator, int(k))
     if key not in _SPECTRUM_SOLVERS:
-        _SPECTRUM_SOLVERS[key] = PopulationSolver(_template().faces, operator, int(k), n_jobs=1)
+        _SPECTRUM_SOLVERS[key] = PopulationSolver(template().faces, operator, int(k), n_jobs=1)
     try:
         out = _SPECTRUM_SOLVERS[key].solve(vertices)
     except ValueError:  # e.g. degenerate triangles: the full path repairs (with a warning) or refuses
-        out = spectrum(vertices, _template().faces, operator, k, n_jobs=1)
+        out = spectrum(vertices, template().faces, operator, k, n_jobs=1)
     seconds = time.perf_counter() - t0
     extra = {name: getattr(out, name) for name in ("n_vertices", "n_components", "changes")}
     return jsonable({"operator": operator, "k": int(k), "eigenvalues": np.asarray(out.eigenvalues, dtype=float).ravel(),
@@ -534,7 +442,7 @@ def generate_demo_body(self, job_id: str, body_id: str, seed: int) -> dict:
 
 
 def _generate_demo_body(job, job_id: str, body_id: str, seed: int) -> dict:
-    template = _template()
+    template = template()
     phenotype = random_phenotype(np.random.default_rng(seed))
     job.progress(0.4, "generating the body")
     vertices = rest_vertices(phenotype)
@@ -571,8 +479,6 @@ def run_analysis(self, analysis_id: str, job_id: str) -> dict:
 
 
 def _run_analysis(task, analysis_id: str, job_id: str, dataset_id: str, params: dict) -> dict:
-    from bodyatlas.worker import analysis as analysis_mod
-
     job = JobReporter(job_id)
     job.update(state="STARTED", stage="analysis", progress=0.05, message="loading the population",
                attempts=(task.request.retries or 0) + 1)
@@ -630,10 +536,8 @@ def _optimize(task, job, job_id: str, request: dict) -> dict:
     job.update(state="STARTED", stage="optimize", progress=0.05, message="loading the population",
                attempts=(task.request.retries or 0) + 1)
     try:
-        from bodyatlas.api.services.charts import dataset_population
-
         with store() as s:
-            ids, X, _genders = dataset_population(s, request["dataset_id"], request["dims"], request.get("gender"))
+            ids, X, _genders = measured_population(s, request["dataset_id"], request["dims"], request.get("gender"))
         job.progress(0.2, f"placing {request['sizes']} sizes over {len(ids)} people")
         t0 = time.perf_counter()
         chart = optimise(X, request["dims"], request["width"], unit=request["unit"], n_sizes=request["sizes"],

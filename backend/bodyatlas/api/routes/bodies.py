@@ -29,13 +29,13 @@ def list_bodies(dataset_id: str | None = None, state: str | None = None, source:
 @router.post("/demo", response_model=QueuedBody, status_code=202)
 def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session)):
     """Queue the generation of one plausible adult body with the body model."""
-    from bodyatlas.worker.tasks import generate_demo_body
+    from bodyatlas.jobs import queue_demo_generation
 
     req = req or DemoBodyRequest()
     body = BodyRepository(s).create(source="demo", state="PENDING")
     job = JobRepository(s).create("generate_demo_body", body_id=body.id, task_ids=None)
     JobRepository(s).update(job.id, task_ids=[job.id])
-    generate_demo_body.apply_async(args=[job.id, body.id, req.seed], task_id=job.id)
+    queue_demo_generation(job.id, body.id, req.seed)
     return QueuedBody(job=job, body=BodyOut.of(body))
 
 

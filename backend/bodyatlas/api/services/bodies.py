@@ -8,6 +8,9 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import EnrichRequest, MeasurementsOut, SpectrumOut
 from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services.datasets import queue
+from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.jobs import new_derived_body
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Body, Job
 from bodyatlas.store.repositories import BodyRepository
@@ -68,26 +71,15 @@ def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
 
 def enrich(s: Session, body: Body, req: EnrichRequest) -> tuple[Body, Job]:
     """A new body: `body` moved along the population's measurement directions by `deltas`."""
-    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-    from bodyatlas.api.services.datasets import queue
-    from bodyatlas.worker.tasks import pipeline_task_ids
-
     unknown = [k for k in req.deltas if k not in CANONICAL_MEASUREMENTS]
     if unknown:
         raise ValueError(f"unknown measurement {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")
     if body.mesh_key is None:
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
     f = MM_PER_UNIT[req.unit]
-    new = Body(dataset_id=body.dataset_id, source="enriched", parent_id=body.id, gender=body.gender,
-               name=f"{body.name or body.id} enriched", state="PENDING",
-               target={k: float(v) * f for k, v in req.deltas.items()})
-    s.add(new)
-    s.flush()
-    job = Job(kind="enrich", body_id=new.id, dataset_id=body.dataset_id, state="PENDING", stage="queued")
-    s.add(job)
-    s.flush()
-    job.task_ids = pipeline_task_ids(job.id, "enriched")
-    new.job_id = job.id
+    new, job = new_derived_body(s, body, "enriched", "enrich", gender=body.gender,
+                                name=f"{body.name or body.id} enriched",
+                                target={k: float(v) * f for k, v in req.deltas.items()})
     s.commit()
     queue([(new.id, job.id, "enriched")])  # a broker that is down: 503, and the reaper publishes it later
     return new, job

@@ -10,13 +10,19 @@ import threading
 import time
 
 import numpy as np
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import EvaluateRequest, OptimizeRequest, RecommendRequest, SizeChartOut
 from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services.datasets import get_dataset
+from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.jobs import measured_population, new_chart_job, queue_chart_optimisation
+from bodyatlas.sizing.evaluate import evaluate_chart
+from bodyatlas.sizing.io import BUILTIN_CHARTS, builtin_chart, chart_from_csv, chart_from_dict, chart_to_csv
+from bodyatlas.sizing.recommend import recommend as recommend_size
 from bodyatlas.store.models import Body, Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import SizeChartRepository
+from bodyatlas.units import MM_PER_UNIT
 
 _CACHE_SECONDS = 2.0  # another process's edit of a chart is seen within this
 _cache: dict[str, tuple[float, int, object]] = {}
@@ -24,8 +30,6 @@ _lock = threading.Lock()
 
 
 def builtin_names() -> tuple[str, ...]:
-    from bodyatlas.sizing.io import BUILTIN_CHARTS
-
     return tuple(BUILTIN_CHARTS)
 
 
@@ -42,8 +46,6 @@ def chart_out(chart_id: str, chart, row: SizeChartRow | None = None) -> SizeChar
 
 def load_chart(s: Session, chart_id: str):
     """(compiled SizeChart, row or None for a built-in)."""
-    from bodyatlas.sizing.io import builtin_chart, chart_from_dict
-
     if chart_id in builtin_names():
         return builtin_chart(chart_id), None
     row = SizeChartRepository(s).get(chart_id)
@@ -75,8 +77,6 @@ def _forget(chart_id: str) -> None:
 
 
 def list_charts(s: Session, limit: int, offset: int) -> tuple[list[SizeChartOut], int]:
-    from bodyatlas.sizing.io import builtin_chart, chart_from_dict
-
     builtins = [chart_out(n, builtin_chart(n)) for n in builtin_names()]
     rows, total = SizeChartRepository(s).page(limit=10**6, offset=0)
     stored = [chart_out(r.id, chart_from_dict(r.spec), r) for r in rows]
@@ -85,24 +85,18 @@ def list_charts(s: Session, limit: int, offset: int) -> tuple[list[SizeChartOut]
 
 
 def create_chart(s: Session, spec: dict, dataset_id: str | None = None) -> SizeChartOut:
-    from bodyatlas.sizing.io import chart_from_dict
-
     chart = chart_from_dict(spec)  # validates: ValueError -> 422 with the reason
     row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict(), dataset_id=dataset_id)
     return chart_out(row.id, chart, row)
 
 
 def create_chart_csv(s: Session, text: str, unit: str | None, name: str | None) -> SizeChartOut:
-    from bodyatlas.sizing.io import chart_from_csv
-
     chart = chart_from_csv(text, unit=unit, name=name)
     row = SizeChartRepository(s).create(name=chart.name, spec=chart.to_dict())
     return chart_out(row.id, chart, row)
 
 
 def replace_chart(s: Session, chart_id: str, spec: dict) -> SizeChartOut:
-    from bodyatlas.sizing.io import chart_from_dict
-
     if chart_id in builtin_names():
         raise Conflict(f"{chart_id} is a built-in chart and cannot be changed: create a copy instead")
     _, row = load_chart(s, chart_id)
@@ -122,31 +116,14 @@ def delete_chart(s: Session, chart_id: str) -> None:
 
 
 def chart_csv(s: Session, chart_id: str, unit: str | None) -> str:
-    from bodyatlas.sizing.io import chart_to_csv
-
     chart, _ = load_chart(s, chart_id)
     return chart_to_csv(chart, unit=unit)
 
 
-def dataset_population(s: Session, dataset_id: str, dims, gender: str | None = None):
-    """(body ids, (n, len(dims)) mm matrix, genders) of a dataset's measured bodies."""
-    q = select(Body).where(Body.dataset_id == dataset_id, Body.measurements.is_not(None),
-                           Body.source.in_(("scan", "row", "demo"))).order_by(Body.created_at, Body.id)
-    bodies = [b for b in s.scalars(q) if gender is None or b.gender == gender]
-    rows = [b for b in bodies if all(d in b.measurements for d in dims)]
-    if not rows:
-        missing = "" if not bodies else f" with {', '.join(dims)}"
-        raise Conflict(f"dataset {dataset_id} has no measured bodies{missing} yet"
-                       + (f" (gender {gender})" if gender else ""))
-    X = np.array([[float(b.measurements[d]) for d in dims] for b in rows])
-    return [b.id for b in rows], X, [b.gender for b in rows]
+dataset_population = measured_population  # the chart's population: the same rows as the worker's
 
 
 def evaluate(s: Session, chart_id: str, req: EvaluateRequest) -> dict:
-    from bodyatlas.sizing.evaluate import evaluate_chart
-
-    from bodyatlas.api.services.datasets import get_dataset
-
     get_dataset(s, req.dataset_id)
     chart, _ = load_chart(s, chart_id)
     ids, X, genders = dataset_population(s, req.dataset_id, chart.dims, req.gender)
@@ -160,10 +137,6 @@ def evaluate(s: Session, chart_id: str, req: EvaluateRequest) -> dict:
 
 
 def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
-    from bodyatlas.api.services.datasets import get_dataset
-    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-    from bodyatlas.worker.tasks import optimize_chart
-
     get_dataset(s, req.dataset_id)
     unknown = [d for d in req.dims if d not in CANONICAL_MEASUREMENTS]
     if unknown:
@@ -173,19 +146,13 @@ def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
     if not all(np.isfinite(w) and w > 0 for w in req.width):  # NaN passes a `<= 0` test
         raise ValueError("every effective width must be a positive, finite number")
     dataset_population(s, req.dataset_id, req.dims, req.gender)  # 409 now rather than a failed job later
-    job = Job(kind="optimize_chart", dataset_id=req.dataset_id, state="PENDING", stage="queued")
-    s.add(job)
-    s.flush()
-    job.task_ids = [job.id]
+    job = new_chart_job(s, req.dataset_id)
     s.commit()
-    optimize_chart.apply_async(args=[job.id, req.model_dump()], task_id=job.id)
+    queue_chart_optimisation(job.id, req.model_dump())
     return job
 
 
 def recommend(s_factory, chart_id: str, req: RecommendRequest) -> dict:
-    from bodyatlas.sizing.recommend import recommend as recommend_size
-    from bodyatlas.units import MM_PER_UNIT
-
     chart = cached_chart(s_factory, chart_id)
     if (req.measurements is None) == (req.body_id is None):
         raise ValueError("give either measurements (with a unit) or a body_id")

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import logging
+
 from sqlalchemy.orm import Session
 
+from bodyatlas import jobs
 from bodyatlas.api.schemas import DatasetCreate, DatasetOut
-from bodyatlas.api.services import Conflict, NotFound
-from bodyatlas.settings import Settings
-from bodyatlas.store.models import Body, Dataset, new_id
+from bodyatlas.api.services import Conflict, NotFound, Unavailable
+from bodyatlas.settings import Settings, get_settings
+from bodyatlas.store.blobs import FolderBlobStore
+from bodyatlas.store.models import Dataset
 from bodyatlas.store.repositories import (TERMINAL_BODY_STATES, AnalysisRepository, BodyRepository,
                                           DatasetRepository, JobRepository, erase_unreferenced)
+from bodyatlas.worker.app import celery_app
+
+log = logging.getLogger("bodyatlas.api")
 
 
 def get_dataset(s: Session, dataset_id: str) -> Dataset:
@@ -55,9 +62,6 @@ def delete_dataset(s: Session, dataset_id: str, blobs=None) -> int:
     keys = BodyRepository(s).blob_keys(dataset_id)
     DatasetRepository(s).delete(dataset_id)
     if blobs is None:
-        from bodyatlas.settings import get_settings
-        from bodyatlas.store.blobs import FolderBlobStore
-
         blobs = FolderBlobStore(get_settings().resolved_blob_dir)
     return erase_unreferenced(s, keys, blobs)
 
@@ -67,36 +71,16 @@ def _revoke_tasks(jobs) -> None:
     if not ids:
         return
     try:
-        from bodyatlas.worker.app import celery_app
-
         celery_app.control.revoke(ids)
     except Exception:  # noqa: BLE001 - revocation is best effort; tasks also check the job state
         pass
 
 
-def new_body_with_job(s: Session, ds: Dataset, source: str, **fields) -> tuple[Body, str]:
-    """A PENDING body and its pipeline job (not yet queued). Returns (body, job_id)."""
-    from bodyatlas.worker.tasks import pipeline_task_ids
-
-    # ids given here, not by a flush per row: one flush at commit for a whole upload (1,000 rows: 5 s less)
-    body_id, job_id = new_id(), new_id()
-    body = Body(id=body_id, dataset_id=ds.id, source=source, state="PENDING", job_id=job_id, **fields)
-    job = JobRepository(s).model(id=job_id, kind="body_pipeline", body_id=body_id, dataset_id=ds.id, state="PENDING",
-                                 stage="queued", task_ids=pipeline_task_ids(job_id, source))
-    s.add_all([body, job])
-    return body, job_id
-
-
 def queue(items: list[tuple[str, str, str]], analysis: tuple[str, str] | None = None) -> None:
-    """Queue (body_id, job_id, source) chains after the rows are committed."""
-    from bodyatlas.api.services import Unavailable
-    from bodyatlas.worker.tasks import queue_pipelines
-
+    """Queue (body_id, job_id, source) chains after the rows are committed; a broker that is down: 503."""
     try:
-        queue_pipelines(items, analysis)
+        jobs.queue_pipelines(items, analysis)
     except Exception as exc:  # noqa: BLE001 - kombu raises many kinds when the broker is down
-        import logging
-
-        logging.getLogger("bodyatlas.api").error("the task queue is unreachable: %s", exc)
+        log.error("the task queue is unreachable: %s", exc)
         raise Unavailable(f"the task queue is unreachable: {len(items)} bodies are stored and will be queued "
-                              "once it is back (the reaper publishes them)") from None
+                          "once it is back (the reaper publishes them)") from None

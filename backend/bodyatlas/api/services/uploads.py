@@ -16,13 +16,14 @@ from typing import BinaryIO
 import numpy as np
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.schemas import (FileResult, MeasurementUploadOut, RowResult, ScanUploadOut, SyntheticOut)
-from bodyatlas.api.services.datasets import new_body_with_job, queue, require_kind
+from bodyatlas.api.schemas import (AnalysisCreate, FileResult, MeasurementUploadOut, RowResult, ScanUploadOut, SyntheticOut)
+from bodyatlas.api.services.datasets import queue, require_kind
+from bodyatlas.jobs import new_analysis_with_job, new_body_with_job
 from bodyatlas.body.demo import sample_demo_population
 from bodyatlas.body.tables import read_population_table
 from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import BlobTooLarge, FolderBlobStore
-from bodyatlas.store.models import Analysis, Dataset, Job
+from bodyatlas.store.models import Dataset
 
 SCAN_FORMATS = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".glb": "glb", ".gltf": "gltf"}
 _CHUNK = 1 << 20
@@ -221,17 +222,4 @@ def upload_synthetic(s: Session, ds: Dataset, n: int, seed: int, analyse: bool =
 
 def queue_analysis_rows(s: Session, ds: Dataset, params: dict) -> tuple[str, str]:
     """Create an analysis and its job (not yet queued): (analysis_id, job_id)."""
-    from bodyatlas.api.schemas import AnalysisCreate
-    from bodyatlas.worker.tasks import stage_task_id
-
-    p = AnalysisCreate(**params).model_dump()
-    a = Analysis(dataset_id=ds.id, state="PENDING", params=p)
-    s.add(a)
-    s.flush()
-    job = Job(kind="analysis", dataset_id=ds.id, analysis_id=a.id, state="PENDING", stage="queued",
-              message="queued: starts once every body of the dataset has finished")
-    s.add(job)
-    s.flush()
-    job.task_ids = [stage_task_id(job.id, "analysis")]
-    a.job_id = job.id
-    return a.id, job.id
+    return new_analysis_with_job(s, ds, AnalysisCreate(**params).model_dump())
