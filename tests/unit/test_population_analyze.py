@@ -94,3 +94,68 @@ def test_analyze_errors_are_one_sentence(tmp_path, capsys, population_dir):
     assert "unknown map method" in capsys.readouterr().err
     assert main(["analyze", str(population_dir), "--clusters", "9", "--by-gender", "--out", str(tmp_path / "z")]) == 1
     assert "too few bodies" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("by_gender", [True, False])
+def test_the_cli_and_the_service_give_the_same_analysis(population_dir, tmp_path, monkeypatch, by_gender):
+    """The same bodies, spectra and parameters: `bodyatlas analyze` and the worker's analysis agree body by body."""
+    from bodyatlas import settings as settings_mod
+    from bodyatlas.jobs import new_analysis_with_job
+    from bodyatlas.store.models import Body
+    from bodyatlas.store.repositories import DatasetRepository
+    from bodyatlas.worker.analysis import analyse_dataset
+    from bodyatlas.worker.context import blobs, store, store_mesh
+
+    out = tmp_path / "cli"
+    flags = ["--by-gender"] if by_gender else []
+    assert main(["analyze", str(population_dir), "--embed", "sammon", "--clusters", "2", *flags,
+                 "--k", str(K), "--no-glb", "--out", str(out)]) == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    spectra = np.load(out / f"spectra-mds-{K}.npz")["spectra"]
+
+    monkeypatch.setenv("BODYATLAS_DATA_DIR", str(tmp_path / "store"))
+    settings_mod.get_settings.cache_clear()
+    try:
+        from bodyatlas.body.export import load_body_vertices
+        from bodyatlas.body.template import load_template
+
+        n_vertices = load_template().n_vertices
+        index = json.loads((population_dir / "population.json").read_text())["bodies"]
+        with store() as s:  # the CLI's bodies as finished bodies of a dataset, in the same order
+            ds = DatasetRepository(s).create(name="same", kind="scans", spectrum_operator="mds", spectrum_k=K)
+            ids = {}
+            for i, (b, row) in enumerate(zip(index, doc["bodies"])):
+                vertices = load_body_vertices((population_dir / b["mesh"]).read_bytes(), n_vertices)
+                body = Body(dataset_id=ds.id, source="scan", name=row["id"], gender=row["gender"], state="SUCCESS",
+                            mesh_key=store_mesh(vertices), measurements=row["measurements"],
+                            spectrum_key=blobs().put(json.dumps({"eigenvalues": spectra[i].tolist()}).encode()))
+                s.add(body)
+                s.commit()  # one by one: created_at orders them as the CLI's list
+                ids[body.id] = row["id"]
+            analysis_id, _ = new_analysis_with_job(s, ds, {})
+            s.commit()
+            ds_id = ds.id
+        seen = []
+        result = analyse_dataset(ds_id, analysis_id, {"method": "sammon", "clusters": 2, "by_gender": by_gender,
+                                                      "map_per_gender": by_gender, "features": "spectrum"},
+                                 lambda f, m: seen.append(f))
+    finally:
+        settings_mod.get_settings.cache_clear()
+
+    cli = {b["id"]: b for b in doc["bodies"]}
+    assert [ids[p["body_id"]] for p in result["points"]] == [b["id"] for b in doc["bodies"]]
+    for p in result["points"]:
+        b = cli[ids[p["body_id"]]]
+        assert p["cluster"] == b["cluster"]
+        assert np.allclose([p["x"], p["y"]], b["coords"], atol=1e-5)
+    assert [c["label"] for c in result["clusters"]] == [c["label"] for c in doc["clusters"]]
+    for mine, theirs in zip(result["clusters"], doc["clusters"]):
+        assert mine["size"] == theirs["size"]
+        assert ids[mine["medoid_body_id"]] == theirs["medoid"]
+        for name, value in theirs["representative_measurements"].items():
+            assert abs(mine["measurements"][name] - value) < 0.01, name
+    quality = result["quality"] if by_gender else {"all": result["quality"]}
+    assert set(quality) == set(doc["quality"])
+    for g, q in doc["quality"].items():
+        assert quality[g] == pytest.approx(q, abs=1e-9)
+    assert seen == sorted(seen) and 0.05 <= seen[0] and seen[-1] <= 0.95 + 1e-9  # the job's progress moves forward

@@ -265,6 +265,8 @@ class AnalysisCreate(BaseModel):
     clusters: int = Field(default=6, ge=1, le=50)
     cluster_method: str = Field(default="ward", description="ward | kmeans | gmm")
     by_gender: bool = True
+    map_per_gender: bool = Field(default=False, description="with by_gender, map each gender on its own "
+                                 "(as `bodyatlas analyze --by-gender`); quality is then given per gender")
     features: Literal["spectrum", "measurements"] = Field(default="spectrum",
                                                          description="what the map and clusters are computed on")
 

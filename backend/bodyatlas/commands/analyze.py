@@ -78,18 +78,6 @@ def load_population(folder: Path) -> list[dict]:
     return out
 
 
-def _scaled(features: np.ndarray, scale: str) -> np.ndarray:
-    if scale == "log":
-        if np.any(features <= 0):
-            raise CommandError("--scale log needs positive eigenvalues")
-        return np.log(features)
-    if scale == "standard":
-        sd = features.std(0)
-        sd[sd == 0] = 1.0
-        return (features - features.mean(0)) / sd
-    return features
-
-
 def _spectra(stack: np.ndarray, faces: np.ndarray, ids: list[str], operator: str, k: int, out: Path) -> np.ndarray:
     """Spectra of all bodies, reusing ADIR/spectra.npz when it holds the same bodies, operator and k."""
     cache = out / f"spectra-{operator}-{k}.npz"
@@ -115,11 +103,10 @@ def analyze_population(folder: Path, out: Path, embed_method: str = "sammon", di
     from bodyatlas.body.export import export_mesh, load_body_vertices  # noqa: PLC0415
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS  # noqa: PLC0415
     from bodyatlas.body.template import load_template  # noqa: PLC0415
-    from bodyatlas.manifold.quality import map_quality  # noqa: PLC0415
-    from bodyatlas.manifold.registry import EMBEDDINGS, embed  # noqa: PLC0415
+    from bodyatlas.manifold.registry import EMBEDDINGS  # noqa: PLC0415
     from bodyatlas.population import plots  # noqa: PLC0415
-    from bodyatlas.population.clusters import cluster_population, cluster_size_table, label_sort_key  # noqa: PLC0415
-    from bodyatlas.population.representatives import medoid_index  # noqa: PLC0415
+    from bodyatlas.population.analysis import AnalysisParams, analyse, scale_features  # noqa: PLC0415
+    from bodyatlas.population.clusters import cluster_size_table  # noqa: PLC0415
 
     started = time.perf_counter()
     method = embed_method.lower().replace("-", "_")
@@ -173,35 +160,30 @@ def analyze_population(folder: Path, out: Path, embed_method: str = "sammon", di
     t0 = time.perf_counter()
     spectra = _spectra(stack, template.faces, ids, operator, k, out)
     t_spectra = time.perf_counter() - t0
-    features = _scaled(spectra, scale)
+
+    features = scale_features(spectra, scale)
+    params = AnalysisParams(method=method, n_components=dims, n_clusters=n_clusters, cluster_method=cluster_method,
+                            by_gender=by_gender, map_per_gender=by_gender)
+    bar = _progress(100, "clustering and mapping")
+
+    def progress(fraction: float, message: str) -> None:
+        bar.set_description(message, refresh=False)
+        bar.update(round(100 * fraction) - bar.n)
 
     t0 = time.perf_counter()
-    labels = cluster_population(features, genders, n_clusters, cluster_method, by_gender, order_by=meas[order_by])
-    t_cluster = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    coords = np.zeros((n, dims))
-    quality = {}
-    groups = np.array(genders if by_gender else ["all"] * n)
-    for g in sorted(set(groups)):
-        idx = np.flatnonzero(groups == g)
-        coords[idx] = embed(method, features[idx], dims, labels=labels[idx])
-        # k = 10 as in the issue; tiny groups (< 22 bodies) are scored with the largest k they allow
-        quality[g] = map_quality(features[idx], coords[idx], k=min(10, (len(idx) - 2) // 2))
-    t_embed = time.perf_counter() - t0
+    result = analyse(features, genders, params, progress, order_by=meas[order_by],
+                     load_vertices=lambda i: stack[i].astype(np.float64))
+    bar.close()
+    t_analysis = time.perf_counter() - t0
+    labels, coords, groups = result.labels, result.coords, result.groups
 
     clusters = []
     rep_bodies, rep_titles = [], []
-    for lab in sorted(set(labels), key=label_sort_key):
-        members = np.flatnonzero(labels == lab)
-        average = stack[members].astype(np.float64).mean(0)
-        from bodyatlas.body.measurements import measure  # noqa: PLC0415
-
-        rep_meas = measure(average)
+    for c in result.clusters:
+        lab, members, average = c.label, c.members, c.average
         (out / "representatives" / f"{lab}.ply").write_bytes(export_mesh(average, template.faces, "ply"))
         if glb:
             (out / "representatives" / f"{lab}.glb").write_bytes(export_mesh(average, template.faces, "glb"))
-        med = int(members[medoid_index(features[members])])
         clusters.append({
             "label": lab,
             "gender": genders[members[0]] if by_gender else None,
@@ -210,8 +192,8 @@ def analyze_population(folder: Path, out: Path, embed_method: str = "sammon", di
             "sd": {m: float(np.nanstd(meas[m][members])) for m in CANONICAL_MEASUREMENTS},
             "representative": f"representatives/{lab}.ply",
             "representative_glb": f"representatives/{lab}.glb" if glb else None,
-            "representative_measurements": rep_meas,
-            "medoid": ids[med],
+            "representative_measurements": c.measurements,
+            "medoid": ids[c.medoid],
         })
         rep_bodies.append(average)
         rep_titles.append(f"{lab} (n={len(members)})")
@@ -232,8 +214,9 @@ def analyze_population(folder: Path, out: Path, embed_method: str = "sammon", di
                    "k": k, "scale": scale, "order_by": order_by, "map_per_gender": by_gender,
                    "quality_k": 10},
         "by_gender": by_gender,
-        "quality": quality,
-        "seconds": {"spectra": t_spectra, "cluster": t_cluster, "embed": t_embed,
+        "quality": result.quality,
+        "seconds": {"spectra": t_spectra, "cluster": result.seconds["cluster"], "embed": result.seconds["embed"],
+                    "analysis": t_analysis,
                     "total": time.perf_counter() - started},
         "bodies": [{"id": ids[i], "gender": bodies[i]["gender"], "cluster": str(labels[i]),
                     "coords": [float(c) for c in coords[i]],
