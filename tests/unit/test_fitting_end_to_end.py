@@ -141,7 +141,15 @@ def test_close_orientation_candidates_are_decided_by_a_model_fit(template, small
 
     monkeypatch.setattr(fitting, "ORIENTATION_CLOSE", 1e-3)  # every candidate counts as close
     scan, gt, meta = small_scan
-    res = fit_scan(trimesh.PointCloud(scan.vertices), init_iterations=(40, 20))
+    told = []
+    res = fit_scan(trimesh.PointCloud(scan.vertices), init_iterations=(40, 20),
+                   progress=lambda fraction, message: told.append((fraction, message)))
+    fractions = [f for f, _ in told]
+    # the fit's progress moves forward step by step through the trials, the model fit and the refinement
+    assert fractions == sorted(fractions) and fractions[0] == 0.0 and fractions[-1] == 0.95
+    assert len([f for f in fractions if 0.1 < f < 0.95]) >= 50
+    messages = [m for _, m in told]
+    assert any("close orientation" in m for m in messages) and any("non-rigid" in m for m in messages)
     o = res.report["orientation"]
     assert o["chosen_by"] == "model fit of the close candidates" and len(o["checked"]) == 3
     # the wrong-way-round candidates leave the model far from the scan

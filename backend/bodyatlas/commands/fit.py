@@ -12,7 +12,10 @@ import json
 import sys
 from pathlib import Path
 
+from tqdm import tqdm
+
 from bodyatlas.commands.common import CommandError, emit
+from bodyatlas.settings import get_settings
 
 EXIT_FAILED_FIT = 3
 FORMATS = {".ply": "ply", ".obj": "obj", ".glb": "glb"}
@@ -64,8 +67,18 @@ def run(args) -> int:
         from bodyatlas.fitting.landmarks import read_landmarks
 
         landmarks = read_landmarks(args.landmarks)
-    result = fit_scan(args.scan, landmarks=landmarks, gender=args.gender, unit=args.unit,
-                      progress=sys.stderr.isatty())
+    settings = get_settings()
+    bar = tqdm(total=100, desc="fitting", unit="%", file=sys.stderr, leave=False, disable=not sys.stderr.isatty())
+
+    def progress(fraction: float, message: str) -> None:
+        bar.set_description(message, refresh=False)
+        bar.update(round(100 * fraction) - bar.n)
+
+    try:
+        result = fit_scan(args.scan, landmarks=landmarks, gender=args.gender, unit=args.unit, progress=progress,
+                          max_vertices=settings.max_vertices, max_file_mb=settings.max_upload_mb)
+    finally:
+        bar.close()
     report = result.report
     if args.report is not None:
         args.report.parent.mkdir(parents=True, exist_ok=True)

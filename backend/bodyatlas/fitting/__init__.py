@@ -25,6 +25,7 @@ the template's vertex order; `FitResult.scan_from_body` maps it back onto the sc
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from bodyatlas.body.measurements import measure
-from bodyatlas.fitting.io import Scan, as_scan, load_scan
+from bodyatlas.fitting.io import DEFAULT_MAX_MB, DEFAULT_MAX_VERTICES, Scan, as_scan, load_scan
+
+Progress = Callable[[float, str], None]
 
 __all__ = ["FitResult", "fit_scan", "load_scan", "Scan"]
 
@@ -70,15 +73,6 @@ def _torch_threads(n: int):
         torch.set_num_threads(old)
 
 
-def _max_vertices() -> int:
-    try:
-        from bodyatlas.settings import get_settings
-
-        return int(get_settings().max_vertices)
-    except Exception:
-        return 1_000_000
-
-
 def _measure(vertices: np.ndarray) -> dict:
     try:
         return {k: float(v) for k, v in measure(vertices).items()}
@@ -87,7 +81,8 @@ def _measure(vertices: np.ndarray) -> dict:
 
 
 def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *, seed: int = 0,
-             progress: bool = False, init_iterations: tuple[int, int] | None = None) -> FitResult:
+             progress: Progress | None = None, init_iterations: tuple[int, int] | None = None,
+             max_vertices: int = DEFAULT_MAX_VERTICES, max_file_mb: float = DEFAULT_MAX_MB) -> FitResult:
     """Register a body scan to the template; see the package docstring.
 
     `points_or_mesh`: a path, a trimesh mesh/point cloud/scene, a (N, 3) array or a
@@ -95,26 +90,31 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     JSON file). `gender`: "male"/"female" or None. `unit`: auto, mm, cm, m or in.
     `init_iterations`: the model fit's (stage 1, stage 2) iterations; by default (60, 80) with
     landmarks and (80, 110) without (nothing but the surface then fixes the proportions).
-    Bad input raises ValueError; a fit that does not explain the scan (a non-human shape)
+    `progress(fraction, message)` is told the fit's 0-1 progress (by model and refinement steps done).
+    `max_vertices`, `max_file_mb`: the largest scan accepted. Bad input raises ValueError; a fit that does not explain the scan (a non-human shape)
     comes back with report["quality"] == "failed".
     """
     from bodyatlas.body.template import load_template
     from bodyatlas.fitting.initial import fit_body_model, gender_value, mesh_vertex_normals, region_weights
     from bodyatlas.fitting.landmarks import detect_landmarks, landmark_ids, read_landmarks
-    from bodyatlas.fitting.nonrigid import boundary_vertices, refine_nonrigid
+    from bodyatlas.fitting.nonrigid import DEFAULT_SCHEDULE, boundary_vertices, refine_nonrigid
     from bodyatlas.fitting.normalize import normalize_scan, orient_normals, vertex_normals
     from bodyatlas.fitting.cleanup import clean_scan
     from bodyatlas.fitting.io import MIN_POINTS
     from bodyatlas.fitting.report import fit_report
 
+    report_progress = progress or (lambda _f, _m: None)
     t_start = time.perf_counter()
     times = {}
-    scan = load_scan(points_or_mesh) if isinstance(points_or_mesh, (str, Path)) else as_scan(points_or_mesh)
-    if len(scan.points) > _max_vertices():
-        raise ValueError(f"the scan has {len(scan.points)} vertices, over the limit of {_max_vertices()}")
+    report_progress(0.0, "reading the scan")
+    scan = (load_scan(points_or_mesh, max_file_mb) if isinstance(points_or_mesh, (str, Path))
+            else as_scan(points_or_mesh))
+    if len(scan.points) > max_vertices:
+        raise ValueError(f"the scan has {len(scan.points)} vertices, over the limit of {max_vertices}")
     gender_value(gender)  # validate before the long work
     lm = read_landmarks(landmarks) if landmarks else {}
     t = time.perf_counter()
+    report_progress(0.02, "removing the floor, strays and small pieces")
     cleaned = clean_scan(scan.points, scan.faces, seed=seed)
     scan = Scan(points=cleaned.points, faces=cleaned.faces)
     if len(scan.points) < MIN_POINTS:
@@ -124,10 +124,10 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     ids = landmark_ids()
     template = load_template()
     skin = template.component_labels == 0
-    bar = _progress_bar(progress)
     ref_n = mesh_vertex_normals(template.vertices, template.faces)
 
     t = time.perf_counter()
+    report_progress(0.05, "units and orientation")
     ns = normalize_scan(scan.points, scan.faces, template.vertices, skin, unit=unit, landmarks=lm,
                         landmark_ids=ids)
     raw_normals = vertex_normals(scan.points, scan.faces)  # rotation-equivariant: computed once, turned per candidate
@@ -152,22 +152,27 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
         with _torch_threads(1):
             fit = fit_body_model(cand.points, normals, template, gender=gender, landmark_ids=ids, landmarks_mm=lm_mm,
                                  scale_hint=cand.scale_hint, iterations=iterations, seed=seed,
-                                 progress=bar.update if bar else None)
+                                 progress=steps.update)
         return fit, normals, lm_mm
 
     t = time.perf_counter()
     orientation = {"candidates_mm": ns.candidates_mm, "from_landmarks": len(lm_names) >= 3, "checked": []}
     close = [c for c in ns.alternatives if c.orientation_score_mm < ns.orientation_score_mm / ORIENTATION_CLOSE]
-    if len(lm_names) < 3 and close:
+    trials = [ns] + close[:2] if len(lm_names) < 3 and close else []
+    steps = _Steps(report_progress, 0.1, 0.95, len(trials) * ORIENTATION_TRIAL_ITERATIONS + sum(init_iterations)
+                   + sum(n for _, n, _ in DEFAULT_SCHEDULE))
+    if trials:
+        steps.message = "a short body-model fit of each close orientation"
         # the surface distance alone does not separate the candidates: a short body-model fit of each (phenotype,
         # pose, proportions) does: a body fitted the wrong way round leaves far more of the scan unexplained
-        trials = []
-        for cand in [ns] + close[:2]:
+        scored = []
+        for cand in trials:
             fit, _, _ = model_fit(cand, (ORIENTATION_TRIAL_ITERATIONS, 0))
-            trials.append((fit.robust_residual_mm, cand))
+            scored.append((fit.robust_residual_mm, cand))
             orientation["checked"].append({"icp_score_mm": cand.orientation_score_mm,
                                            "model_median_mm": fit.robust_residual_mm})
-        ns = min(trials, key=lambda x: x[0])[1]
+        ns = min(scored, key=lambda x: x[0])[1]
+    steps.message = "fitting the body model (phenotype, proportions, pose)"
     init, normals, lm_mm = model_fit(ns, init_iterations)
     orientation["score_mm"] = ns.orientation_score_mm
     ranked = sorted(orientation["candidates_mm"])
@@ -184,12 +189,14 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
         times["nonrigid_s"] = 0.0
     else:
         t = time.perf_counter()
+        steps.message = "non-rigid refinement"
         refined = refine_nonrigid(init.vertices, template.faces, skin, region_weights(template), ns.points, normals,
                                   scan_border=border, landmark_vids=lm_vids, landmark_targets=lm_targets,
-                                  seed=seed, progress=bar.update if bar else None)
+                                  seed=seed, progress=steps.update)
         times["nonrigid_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    report_progress(0.95, "the fit's report")
     moved = np.linalg.norm(refined - init.vertices, axis=1)[skin]
     evidence = {"model_median_mm": init.robust_residual_mm, "nonrigid_mean_mm": float(moved.mean()),
                 "nonrigid_p95_mm": float(np.percentile(moved, 95))}
@@ -213,8 +220,6 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     scan_from_body[:3, 3] = r_scan @ (trans - ns.translation)
     times["report_s"] = time.perf_counter() - t
     times["total_s"] = time.perf_counter() - t_start
-    if bar:
-        bar.close()
     report.update({
         "unit": ns.unit,
         "cleanup": cleaned.removed,
@@ -229,18 +234,16 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     return FitResult(vertices=body, report=report, scan_from_body=scan_from_body)
 
 
-class _Bar:
-    def __init__(self):
-        from tqdm import tqdm
+class _Steps:
+    """Counts the fit's steps (model iterations, refinement solves) into progress(lo..hi, message)."""
 
-        self.bar = tqdm(desc="fitting", unit="step", leave=False)
+    def __init__(self, progress: Progress, lo: float, hi: float, total: int):
+        self.progress, self.lo, self.hi, self.total = progress, lo, hi, max(int(total), 1)
+        self.done, self.sent, self.message = 0, -1.0, "fitting"
 
-    def update(self, n=1):
-        self.bar.update(n)
-
-    def close(self):
-        self.bar.close()
-
-
-def _progress_bar(enabled: bool):
-    return _Bar() if enabled else None
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        fraction = self.lo + (self.hi - self.lo) * min(self.done / self.total, 1.0)
+        if fraction - self.sent >= 0.01:  # at most ~100 reports a fit (each is a store write in the worker)
+            self.sent = fraction
+            self.progress(fraction, self.message)

@@ -15,7 +15,8 @@ import trimesh
 
 SUFFIXES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".glb": "glb", ".gltf": "gltf"}
 MIN_POINTS = 1000  # fewer points than this cannot describe a whole body
-DEFAULT_MAX_MB = 200
+DEFAULT_MAX_MB = 200  # the service's default upload limit (BODYATLAS_MAX_UPLOAD_MB); callers pass theirs
+DEFAULT_MAX_VERTICES = 1_000_000  # the service's default (BODYATLAS_MAX_VERTICES)
 
 
 @dataclass
@@ -28,17 +29,8 @@ class Scan:
         return self.faces is not None and len(self.faces) > 0
 
 
-def max_file_mb() -> float:
-    try:
-        from bodyatlas.settings import get_settings
-
-        return float(get_settings().max_upload_mb)
-    except Exception:  # settings unavailable (e.g. a bare library install): the documented default
-        return float(DEFAULT_MAX_MB)
-
-
-def load_scan(path, max_mb: float | None = None) -> Scan:
-    """Read a scan file; raise ValueError with a sentence if it is not a usable body scan."""
+def load_scan(path, max_mb: float = DEFAULT_MAX_MB) -> Scan:
+    """Read a scan file of at most `max_mb` MB; raise ValueError with a sentence if it is not a usable body scan."""
     path = Path(path)
     if not path.exists():
         raise ValueError(f"scan file {path} does not exist")
@@ -46,7 +38,7 @@ def load_scan(path, max_mb: float | None = None) -> Scan:
     if fmt is None:
         raise ValueError(f"{path.name}: unsupported scan format {path.suffix or '(none)'}; "
                          f"use one of {', '.join(sorted(SUFFIXES))}")
-    limit = max_file_mb() if max_mb is None else float(max_mb)
+    limit = float(max_mb)
     size_mb = path.stat().st_size / 1e6
     if size_mb > limit:
         raise ValueError(f"{path.name} is {size_mb:.0f} MB, over the {limit:.0f} MB limit for scans")

@@ -253,9 +253,11 @@ def _fit(body: Body, progress) -> dict:
         path.write_bytes(blobs().get(body.input_key))
         settings = get_settings()
         check_scan_file(path, body.input_format or "ply", settings.max_vertices, settings.max_text_mesh_mb)
-        scan = load_scan(path)
-    progress(0.05, "fitting the body model and refining")
-    result = fit_scan(scan, landmarks=options.get("landmarks"), gender=body.gender, unit=options.get("unit", "auto"))
+        scan = load_scan(path, max_mb=settings.max_upload_mb)
+    # the fit's own progress (model iterations, refinement solves) fills 0.05-0.95 of the stage
+    result = fit_scan(scan, landmarks=options.get("landmarks"), gender=body.gender, unit=options.get("unit", "auto"),
+                      max_vertices=settings.max_vertices, max_file_mb=settings.max_upload_mb,
+                      progress=lambda fraction, message: progress(0.05 + 0.9 * fraction, message))
     vertices = np.asarray(result.vertices, dtype=np.float64)
     progress(0.95, "storing the registered body")
     report = jsonable(result.report)
