@@ -55,6 +55,10 @@ export interface Page<T> {
   offset: number;
 }
 
+/** A girth's tape on the body, as the server measures it (template frame: mm, Z up, the face towards -Y). */
+export interface TapeLoop { origin: number[]; normal: number[]; points: number[][]; length: number }
+export interface MeasurementLoops { body_id: string; unit: "mm"; frame: string; loops: Record<string, TapeLoop> }
+
 export interface Body {
   id: string;
   dataset_id: string | null;
@@ -316,6 +320,7 @@ export const api = {
   // bodies
   getBody: (id: string) => getJSON<Body>(`/bodies/${id}`),
   meshUrl: (id: string, fmt: "glb" | "ply" | "obj" = "glb") => `${API}/bodies/${id}/mesh.${fmt}`,
+  measurementLoops: (id: string) => getJSON<MeasurementLoops>(`/bodies/${id}/measurement-loops`),
   /** Segment masses, centres of mass and inertia tensors (computed on the first request: 1-2 s). */
   inertia: (id: string) => getJSON<Inertia>(`/bodies/${id}/inertia`),
   inertiaMjcfUrl: (id: string) => `${API}/bodies/${id}/inertia.xml`,

@@ -7,6 +7,7 @@ import { CSS2DObject, CSS2DRenderer } from "three/examples/jsm/renderers/CSS2DRe
 import { Line2 } from "three/examples/jsm/lines/Line2.js";
 import { LineGeometry } from "three/examples/jsm/lines/LineGeometry.js";
 import { LineMaterial } from "three/examples/jsm/lines/LineMaterial.js";
+import { api, type MeasurementLoops } from "./api";
 import { GIRTH_COLOURS, girthAt, girthHeights, trunkHalfWidth, type GirthLine } from "./girths";
 
 export const BACKGROUND = 0xf4f5f7;
@@ -16,6 +17,8 @@ export interface ShownBody {
   label?: string;
   /** measured values (mm) to print beside the girth lines; the client's own section otherwise */
   measurements?: Record<string, number> | null;
+  /** a stored body's id: its girths are drawn as the server's tape loops (GET /bodies/{id}/measurement-loops) */
+  bodyId?: string;
 }
 
 export interface LoadResult {
@@ -133,8 +136,8 @@ export class BodyViewer {
   }
 
   /** Load one body and frame it; resolves with its vertex count and load time. */
-  async load(url: string, opts: { measurements?: Record<string, number> | null; keepCamera?: boolean } = {}): Promise<LoadResult> {
-    const [r] = await this.loadMany([{ url, measurements: opts.measurements }], opts.keepCamera);
+  async load(url: string, opts: { measurements?: Record<string, number> | null; bodyId?: string; keepCamera?: boolean } = {}): Promise<LoadResult> {
+    const [r] = await this.loadMany([{ url, measurements: opts.measurements, bodyId: opts.bodyId }], opts.keepCamera);
     return r;
   }
 
@@ -143,6 +146,9 @@ export class BodyViewer {
     const gen = ++this.generation;
     const t0 = performance.now();
     const geometries = await Promise.all(bodies.map((b) => this.fetchGeometry(b.url)));
+    // the server's tape loops where it has them (a body without a mesh or an older server: the browser's own sections)
+    const loops = await Promise.all(bodies.map((b) => (this.showGirths && b.bodyId
+      ? api.measurementLoops(b.bodyId).catch(() => null) : Promise.resolve(null))));
     if (gen !== this.generation) throw new Error("superseded by a newer load");
     this.clear();
     const results: LoadResult[] = [];
@@ -157,7 +163,8 @@ export class BodyViewer {
       holder.position.set(x - (box.min.x + box.max.x) / 2, -box.min.y, -(box.min.z + box.max.z) / 2);
       x += spacing;
       holder.add(new THREE.Mesh(geometry, SKIN));
-      const girths = this.showGirths ? this.addGirths(holder, geometry, b.measurements ?? null) : [];
+      const girths = !this.showGirths ? [] : loops[i] ? this.addServerGirths(holder, loops[i]!, b.measurements ?? null)
+        : this.addGirths(holder, geometry, b.measurements ?? null);
       if (b.label) {
         const tag = document.createElement("div");
         tag.className = "body-label";
@@ -194,6 +201,43 @@ export class BodyViewer {
     return g;
   }
 
+  /** The server's tape loops (template frame: mm, Z up) drawn in the glTF frame (x, z, -y in metres). */
+  private addServerGirths(holder: THREE.Object3D, loops: MeasurementLoops, measured: Record<string, number> | null): GirthLine[] {
+    const out: GirthLine[] = [];
+    for (const [name, tape] of Object.entries(loops.loops)) {
+      if (tape.points.length < 3) continue;
+      const pts = tape.points.map(([x, y, z]) => new THREE.Vector3(x / 1000, z / 1000, -y / 1000));
+      const c = pts.reduce((s, p) => s.add(p.clone().divideScalar(pts.length)), new THREE.Vector3());
+      // 0.3 % outwards: the line sits on the skin instead of in it, and its length stays the measured one
+      const drawn = pts.map((p) => c.clone().add(p.clone().sub(c).multiplyScalar(1.003)));
+      let length = 0;
+      drawn.forEach((p, k) => (length += p.distanceTo(drawn[(k + 1) % drawn.length])));
+      this.drawLoop(holder, name, drawn, measured?.[name] ?? tape.length, measured?.[name] !== undefined);
+      out.push({ name, height: c.y, hull: drawn.map((p) => [p.x, p.z]), perimeter: length });
+    }
+    return out;
+  }
+
+  private drawLoop(holder: THREE.Object3D, name: string, pts: THREE.Vector3[], mm: number, fromServer: boolean): void {
+    // fat lines (WebGL draws 1-px GL lines only): close the loop by repeating the first point
+    const lineGeometry = new LineGeometry().setPositions([...pts, pts[0]].flatMap((p) => [p.x, p.y, p.z]));
+    const loop = new Line2(lineGeometry, new LineMaterial({ color: GIRTH_COLOURS[name] ?? 0x000000, linewidth: 2.5 }));
+    loop.computeLineDistances();
+    loop.name = name;
+    holder.add(loop);
+    const tag = document.createElement("div");
+    tag.className = "girth-label";
+    tag.style.borderColor = `#${(GIRTH_COLOURS[name] ?? 0).toString(16).padStart(6, "0")}`;
+    tag.textContent = `${name.replace("_girth", "")} ${(mm / 10).toFixed(1)} cm`;
+    tag.title = fromServer ? "measured by the server" : "tape length of this section (convex hull)";
+    const o = new CSS2DObject(tag);
+    const right = pts.reduce((a, b) => (b.x > a.x ? b : a));
+    o.position.set(right.x + 0.04, right.y, right.z);
+    o.center.set(0, 0.5);
+    holder.add(o);
+  }
+
+  /** The browser's own horizontal sections (a body the server does not hold, e.g. the template). */
   private addGirths(holder: THREE.Object3D, geometry: THREE.BufferGeometry, measured: Record<string, number> | null): GirthLine[] {
     const pos = geometry.attributes.position.array as ArrayLike<number>;
     const index = geometry.index?.array as ArrayLike<number> | undefined;
@@ -209,23 +253,7 @@ export class BodyViewer {
       // A slightly enlarged loop so the line sits on the skin instead of inside it.
       const [cx, cz] = line.hull.reduce((s, p) => [s[0] + p[0] / line.hull.length, s[1] + p[1] / line.hull.length], [0, 0]);
       const pts = line.hull.map(([px, pz]) => new THREE.Vector3(cx + (px - cx) * 1.012, y, cz + (pz - cz) * 1.012));
-      // fat lines (WebGL draws 1-px GL lines only): close the loop by repeating the first point
-      const lineGeometry = new LineGeometry().setPositions([...pts, pts[0]].flatMap((p) => [p.x, p.y, p.z]));
-      const loop = new Line2(lineGeometry, new LineMaterial({ color: GIRTH_COLOURS[name] ?? 0x000000, linewidth: 2.5 }));
-      loop.computeLineDistances();
-      loop.name = name;
-      holder.add(loop);
-      const mm = measured?.[name] ?? line.perimeter * 1000;
-      const tag = document.createElement("div");
-      tag.className = "girth-label";
-      tag.style.borderColor = `#${(GIRTH_COLOURS[name] ?? 0).toString(16).padStart(6, "0")}`;
-      tag.textContent = `${name.replace("_girth", "")} ${(mm / 10).toFixed(1)} cm`;
-      tag.title = measured?.[name] !== undefined ? "measured by the server" : "tape length of this section (convex hull)";
-      const o = new CSS2DObject(tag);
-      const right = pts.reduce((a, b) => (b.x > a.x ? b : a));
-      o.position.set(right.x + 0.04, y, right.z);
-      o.center.set(0, 0.5);
-      holder.add(o);
+      this.drawLoop(holder, name, pts, measured?.[name] ?? line.perimeter * 1000, measured?.[name] !== undefined);
     }
     return out;
   }

@@ -37,9 +37,10 @@ def test_bodies_page_shows_the_body_with_girths_and_the_cluster_representatives(
     for label in r["labels"]:
         name, value, unit = label.split()
         assert unit == "cm" and math.isclose(float(value), measured[f"{name}_girth"] / 10, abs_tol=0.051), label
-    # the client's own sections land near the tape measurements for the trunk girths (same landmark rules)
-    for name in ("chest_girth", "hip_girth"):
-        assert abs(r["girths"][name] - measured[name]) / measured[name] < 0.12, (name, r["girths"][name], measured[name])
+    # the loops drawn are the server's tapes: each drawn loop's length is the measurement, within 1 %
+    assert set(r["girths"]) == {"chest_girth", "waist_girth", "hip_girth", "neck_girth"}
+    for name, drawn in r["girths"].items():
+        assert abs(drawn - measured[name]) / measured[name] < 0.01, (name, drawn, measured[name])
     assert r["representatives"] == sum(1 for c in seeded["clusters"] if c.get("representative_body_id"))
     assert r["repsNonBackground"] > 0.01
     assert r["glb"] == f"/api/v1/bodies/{body_id}/mesh.glb"

@@ -194,3 +194,24 @@ def test_glb_with_inertia_carries_it_in_the_scene_extras(app_env):
 
     with_extras = trimesh.load(io.BytesIO(r.content), file_type="glb", force="mesh", process=False)
     assert len(with_extras.vertices) == 13718
+
+
+def test_measurement_loops_of_a_stored_body(app_env):
+    """GET /bodies/{id}/measurement-loops: the four girths' tapes, each as long as the body's measurement."""
+    from bodyatlas.body.measurements import measure
+
+    c, ids = app_env["client"], app_env["ids"]
+    r = c.get(f"{API}/bodies/{ids['body']}/measurement-loops")
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    assert doc["unit"] == "mm" and set(doc["loops"]) == {"chest_girth", "waist_girth", "hip_girth", "neck_girth"}
+    from bodyatlas.body.template import load_template
+
+    measured = measure(load_template().vertices.astype(float))
+    for name, tape in doc["loops"].items():
+        ring = np.array(tape["points"])
+        perimeter = np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1).sum()
+        assert abs(perimeter - measured[name]) < 0.05 and abs(tape["length"] - measured[name]) < 0.01, name
+    r = c.get(f"{API}/bodies/{ids['pending']}/measurement-loops")
+    assert r.status_code == 409 and "no mesh yet" in r.json()["detail"]
+    assert c.get(f"{API}/bodies/nosuch/measurement-loops").status_code == 404

@@ -323,3 +323,22 @@ def test_foot_length_is_the_right_foot_heel_to_toe(template):
     # the hand length is the stylion-dactylion distance
     d = np.linalg.norm(v[LANDMARKS["right_stylion"]] - v[LANDMARKS["right_dactylion"]])
     assert m["hand_length"] == pytest.approx(d, abs=1e-9)
+
+
+def test_measurement_loops_are_the_tapes_measure_takes(template):
+    """Each loop lies in its plane, closes around the section, and its own perimeter is measure's girth."""
+    from bodyatlas.body.measurements import GIRTHS, measure, measurement_loops
+
+    v = template.vertices.astype(float) * np.array([1.04, 0.97, 1.0])  # not the template itself
+    loops = measurement_loops(v, GIRTHS)
+    measured = measure(v, names=GIRTHS)
+    for name, tape in loops.items():
+        ring = tape["loop"]
+        assert len(ring) >= 8, name
+        assert np.abs((ring - tape["origin"]) @ tape["normal"]).max() < 1e-6, name  # in the tape's plane
+        perimeter = np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1).sum()
+        assert abs(perimeter - measured[name]) < 1e-6 * measured[name], (name, perimeter, measured[name])
+    neck = loops["neck_girth"]
+    assert abs(neck["normal"][2]) < 0.99  # perpendicular to the neck, not a horizontal cut across the shoulders
+    with pytest.raises(ValueError, match="no tape loop"):
+        measurement_loops(v, ["stature"])

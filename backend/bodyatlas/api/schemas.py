@@ -179,6 +179,20 @@ class MeasurementsOut(BaseModel):
     target: dict[str, float] | None = None
 
 
+class TapeLoop(BaseModel):
+    origin: list[float] = Field(description="a point of the tape's plane (mm)")
+    normal: list[float] = Field(description="the plane's unit normal")
+    points: list[list[float]] = Field(description="the tape's loop: the section's convex hull in the plane, in order (mm)")
+    length: float = Field(description="the loop's perimeter (mm): the body's measurement")
+
+
+class MeasurementLoopsOut(BaseModel):
+    body_id: str
+    unit: Literal["mm"] = "mm"
+    frame: str = Field(default="template: mm, Z up, the face towards -Y (mesh.glb is x, z, -y in metres)")
+    loops: dict[str, TapeLoop]
+
+
 class SpectrumOut(BaseModel):
     body_id: str
     operator: str

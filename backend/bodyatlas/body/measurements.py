@@ -443,3 +443,53 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
         else:
             out[n] = girth_at_plane(v, d["section_edges"][n], *planes[n])
     return out
+
+
+def tape_loop(points: np.ndarray, origin, normal) -> np.ndarray:
+    """(k, 3) the tape around `points` in the plane (origin, normal): their convex hull in the plane,
+    in order, as points on the plane; its perimeter is `convex_perimeter` of the projected points."""
+    basis = plane_basis(normal)
+    o = np.asarray(origin, dtype=float)
+    p2 = (np.asarray(points, dtype=float) - o) @ basis.T
+    if len(p2) < 3:
+        return o + p2 @ basis
+    try:
+        ring = p2[ConvexHull(p2).vertices]
+    except Exception:  # collinear or degenerate: the tape is the extent, there and back
+        ring = p2[[np.argmin(p2 @ (p2.max(0) - p2.min(0))), np.argmax(p2 @ (p2.max(0) - p2.min(0)))]]
+    return o + ring @ basis
+
+
+def measurement_loops(vertices: np.ndarray, names=("chest_girth", "waist_girth", "hip_girth", "neck_girth")) -> dict:
+    """{girth: {"origin", "normal", "loop": (k, 3) tape points, "length": mm}} of one body (mm, Z up).
+
+    The plane each girth of `measure` is taken in (for the neck, calf and forearm: the level it
+    chose) and the tape's loop there; `length` equals `measure`'s value (the loop's perimeter).
+    """
+    v = np.asarray(vertices, dtype=float)
+    if v.shape != (13718, 3) or not np.isfinite(v).all():
+        raise ValueError(f"measurement loops need a finite body in template topology (13718, 3), got {v.shape}")
+    unknown = [n for n in names if n not in GIRTHS]
+    if unknown:
+        raise ValueError(f"no tape loop for {unknown}: girths are {', '.join(GIRTHS)}")
+    d = definitions()
+    planes = girth_planes(v)
+    out = {}
+    for n in names:
+        origin, normal = planes[n]
+        if n == "neck_base_girth":
+            points = v[d["paths"][n]]
+        else:
+            if n == "neck_girth":
+                origin = v[min(d["neck_levels"], key=lambda i: girth_at_plane(v, d["section_edges"][n], v[i], normal))]
+            elif n == "calf_girth":
+                origin = v[max(d["calf_levels"], key=lambda i: girth_at_plane(v, d["section_edges"][n], v[i], normal))]
+            elif n == "forearm_girth":
+                origins, normal = forearm_levels(v)
+                origin = max(origins, key=lambda o: girth_at_plane(v, d["section_edges"][n], o, normal))
+            points = section_points(v, d["section_edges"][n], origin, normal)
+        loop = tape_loop(points, origin, normal)
+        length = float(np.linalg.norm(loop - np.roll(loop, 1, axis=0), axis=1).sum()) if len(loop) >= 3 else 0.0
+        out[n] = {"origin": np.asarray(origin, dtype=float), "normal": np.asarray(normal, dtype=float) /
+                  np.linalg.norm(normal), "loop": loop, "length": length}
+    return out

@@ -61,7 +61,7 @@ export const bodiesPage: Page = {
           window.bodyatlas.state.inertia = { bodyId: i.body_id, segments: Object.keys(i.segments).length, massKg: i.mass_kg };
           showMarkers();
         });
-        const r = await viewer.load(api.meshUrl(id), { measurements: b.measurements });
+        const r = await viewer.load(api.meshUrl(id), { bodyId: id, measurements: b.measurements });
         meshShown = id;
         showMarkers();
         Object.assign(window.bodyatlas, { bodyId: id, vertices: r.vertices, loadMs: r.ms });

@@ -4,8 +4,8 @@ from fastapi import APIRouter, Depends, Query, Response
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
-from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, InertiaOut, MeasurementsOut,
-                                   Page, QueuedBody, SpectrumOut, Unit)
+from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, ErrorOut, InertiaOut, MeasurementLoopsOut,
+                                   MeasurementsOut, Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
 from bodyatlas.api.services import inertia as inertia_service
 from bodyatlas.body.export import MEDIA_TYPES
@@ -48,6 +48,12 @@ def get_body(body_id: str, s: Session = Depends(db_session)):
 def body_measurements(body_id: str, unit: Unit = "mm", s: Session = Depends(db_session)):
     """The body's canonical measurements (and the row's targets, for a synthesised body)."""
     return service.measurements(service.get_body(s, body_id), unit)
+
+
+@router.get("/{body_id}/measurement-loops", response_model=MeasurementLoopsOut)
+def body_measurement_loops(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store)):
+    """The chest, waist, hip and neck girths' planes and tape loops on the body (mm, Z up), as measured."""
+    return service.measurement_loops(service.get_body(s, body_id), blobs)
 
 
 @router.get("/{body_id}/report")

@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.schemas import EnrichRequest, MeasurementsOut, SpectrumOut
+from bodyatlas.api.schemas import EnrichRequest, MeasurementLoopsOut, MeasurementsOut, SpectrumOut, TapeLoop
 from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.api.services.datasets import queue
+from bodyatlas.body.export import load_body_vertices
+from bodyatlas.body.measurements import measurement_loops as body_measurement_loops
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.body.template import load_template
 from bodyatlas.jobs import new_derived_body
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Body, Job
 from bodyatlas.store.repositories import BodyRepository
 from bodyatlas.units import MM_PER_UNIT
+
+TAPE_LOOPS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth")  # the girths the viewer draws
 
 
 def get_body(s: Session, body_id: str) -> Body:
@@ -58,6 +64,17 @@ def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: st
     vertices = load_body_vertices(data, template.n_vertices)
     extras = glb_extras(body, vertices, inertia_density, blobs) if inertia_density is not None else None
     return export_mesh(vertices, template.faces, fmt, extras=extras)
+
+
+def measurement_loops(body: Body, blobs: FolderBlobStore, names: tuple[str, ...] = TAPE_LOOPS) -> MeasurementLoopsOut:
+    """Each girth's plane and tape loop on the body's mesh, as `body.measurements.measure` takes it."""
+    if body.mesh_key is None:
+        raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
+    vertices = load_body_vertices(blobs.get(body.mesh_key), load_template().n_vertices)
+    loops = {n: TapeLoop(origin=np.round(x["origin"], 3).tolist(), normal=np.round(x["normal"], 6).tolist(),
+                         points=np.round(x["loop"], 3).tolist(), length=round(x["length"], 2))
+             for n, x in body_measurement_loops(vertices, names).items()}
+    return MeasurementLoopsOut(body_id=body.id, loops=loops)
 
 
 def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
