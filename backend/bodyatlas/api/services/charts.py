@@ -120,13 +120,10 @@ def chart_csv(s: Session, chart_id: str, unit: str | None) -> str:
     return chart_to_csv(chart, unit=unit)
 
 
-dataset_population = measured_population  # the chart's population: the same rows as the worker's
-
-
 def evaluate(s: Session, chart_id: str, req: EvaluateRequest) -> dict:
     get_dataset(s, req.dataset_id)
     chart, _ = load_chart(s, chart_id)
-    ids, X, genders = dataset_population(s, req.dataset_id, chart.dims, req.gender)
+    ids, X, genders = measured_population(s, req.dataset_id, chart.dims, req.gender)
     ev = evaluate_chart(chart, X, strict=req.strict, genders=genders)
     out = ev.to_dict()
     labels = chart.labels
@@ -145,7 +142,7 @@ def queue_optimize(s: Session, req: OptimizeRequest) -> Job:
         raise ValueError(f"give one width per dim: {len(req.dims)} dims, {len(req.width)} widths")
     if not all(np.isfinite(w) and w > 0 for w in req.width):  # NaN passes a `<= 0` test
         raise ValueError("every effective width must be a positive, finite number")
-    dataset_population(s, req.dataset_id, req.dims, req.gender)  # 409 now rather than a failed job later
+    measured_population(s, req.dataset_id, req.dims, req.gender)  # 409 now rather than a failed job later
     job = new_chart_job(s, req.dataset_id)
     s.commit()
     queue_chart_optimisation(job.id, req.model_dump())
