@@ -215,3 +215,13 @@ def test_measurement_loops_of_a_stored_body(app_env):
     r = c.get(f"{API}/bodies/{ids['pending']}/measurement-loops")
     assert r.status_code == 409 and "no mesh yet" in r.json()["detail"]
     assert c.get(f"{API}/bodies/nosuch/measurement-loops").status_code == 404
+
+
+def test_template_landmarks(app_env, template):
+    """GET /template/landmarks: the ids the browser places the template's girths by (it asked and got a 404)."""
+    from bodyatlas.body.landmarks import LANDMARKS
+
+    r = app_env["client"].get(f"{API}/template/landmarks")
+    assert r.status_code == 200
+    got = r.json()["landmarks"]
+    assert got == {k: int(v) for k, v in LANDMARKS.items()} and 0 <= got["omphalion"] < template.n_vertices

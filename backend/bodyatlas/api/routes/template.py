@@ -5,6 +5,7 @@ import functools
 from fastapi import APIRouter, HTTPException, Response
 
 from bodyatlas.body.export import MEDIA_TYPES, MESH_FORMATS, export_mesh
+from bodyatlas.body.landmarks import LANDMARKS
 from bodyatlas.body.template import load_template
 
 router = APIRouter(prefix="/template", tags=["template"])
@@ -22,6 +23,12 @@ def template_mesh(fmt: str) -> Response:
         raise HTTPException(404, f"unknown mesh format {fmt!r}: use one of {', '.join(MESH_FORMATS)}")
     return Response(_template_bytes(fmt), media_type=MEDIA_TYPES[fmt],
                     headers={"Cache-Control": "public, max-age=3600"})
+
+
+@router.get("/landmarks")
+def template_landmarks() -> dict:
+    """{landmark: template vertex id} (body/landmarks.py): a body in template topology has them at these vertices."""
+    return {"landmarks": {name: int(i) for name, i in LANDMARKS.items()}}
 
 
 @router.get("")
