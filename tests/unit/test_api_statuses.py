@@ -28,7 +28,7 @@ BODIES = {
                                                                     "unit": "in"}},
 }
 LOOKS_UP_AN_ID_IN_ITS_BODY = {("POST", "/api/v1/size-charts/optimize")}  # dataset_id
-READS_BLOBS = ("/mesh.", "/spectrum", "/inertia")
+READS_BLOBS = ("/mesh.", "/spectrum", "/inertia", "/measurement-loops")
 
 
 def _client(app, token=None, host="127.0.0.1"):

@@ -179,6 +179,20 @@ class MeasurementsOut(BaseModel):
     target: dict[str, float] | None = None
 
 
+class TapeLoop(BaseModel):
+    origin: list[float] = Field(description="a point of the tape's plane (mm)")
+    normal: list[float] = Field(description="the plane's unit normal")
+    points: list[list[float]] = Field(description="the tape's loop: the section's convex hull in the plane, in order (mm)")
+    length: float = Field(description="the loop's perimeter (mm): the body's measurement")
+
+
+class MeasurementLoopsOut(BaseModel):
+    body_id: str
+    unit: Literal["mm"] = "mm"
+    frame: str = Field(default="template: mm, Z up, the face towards -Y (mesh.glb is x, z, -y in metres)")
+    loops: dict[str, TapeLoop]
+
+
 class SpectrumOut(BaseModel):
     body_id: str
     operator: str
@@ -265,6 +279,8 @@ class AnalysisCreate(BaseModel):
     clusters: int = Field(default=6, ge=1, le=50)
     cluster_method: str = Field(default="ward", description="ward | kmeans | gmm")
     by_gender: bool = True
+    map_per_gender: bool = Field(default=False, description="with by_gender, map each gender on its own "
+                                 "(as `bodyatlas analyze --by-gender`); quality is then given per gender")
     features: Literal["spectrum", "measurements"] = Field(default="spectrum",
                                                          description="what the map and clusters are computed on")
 

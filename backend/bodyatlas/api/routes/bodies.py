@@ -6,8 +6,8 @@ from sqlalchemy.orm import Session
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
 from bodyatlas.api.routes import errors
-from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, InertiaOut, MeasurementsOut,
-                                   Page, QueuedBody, SpectrumOut, Unit)
+from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, InertiaOut, MeasurementLoopsOut,
+                                   MeasurementsOut, Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
 from bodyatlas.api.services import inertia as inertia_service
 from bodyatlas.body.export import MEDIA_TYPES
@@ -34,13 +34,13 @@ def list_bodies(dataset_id: str | None = None, state: str | None = None, source:
 def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session),
                     t: Tenant = Depends(tenant)):
     """Queue the generation of one plausible adult body with the body model."""
-    from bodyatlas.worker.tasks import generate_demo_body
+    from bodyatlas.jobs import queue_demo_generation
 
     req = req or DemoBodyRequest()
     body = BodyRepository(s).create(source="demo", state="PENDING", owner=t.key_id)
     job = JobRepository(s).create("generate_demo_body", body_id=body.id, task_ids=None)
     JobRepository(s).update(job.id, task_ids=[job.id])
-    generate_demo_body.apply_async(args=[job.id, body.id, req.seed], task_id=job.id)
+    queue_demo_generation(job.id, body.id, req.seed)
     return QueuedBody(job=job, body=BodyOut.of(body))
 
 
@@ -53,6 +53,13 @@ def get_body(body_id: str, s: Session = Depends(db_session), t: Tenant = Depends
 def body_measurements(body_id: str, unit: Unit = "mm", s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """The body's canonical measurements (and the row's targets, for a synthesised body)."""
     return service.measurements(service.get_body(s, body_id, t), unit)
+
+
+@router.get("/{body_id}/measurement-loops", response_model=MeasurementLoopsOut, responses=errors(404, 409, 410))
+def body_measurement_loops(body_id: str, s: Session = Depends(db_session), blobs: FolderBlobStore = Depends(blob_store),
+                           t: Tenant = Depends(tenant)):
+    """The chest, waist, hip and neck girths' planes and tape loops on the body (mm, Z up), as measured."""
+    return service.measurement_loops(service.get_body(s, body_id, t), blobs)
 
 
 @router.get("/{body_id}/report", responses=errors(404, 409))

@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.schemas import EnrichRequest, MeasurementsOut, SpectrumOut
-from bodyatlas.api.services import Conflict, NotFound, require_core
+from bodyatlas.api.schemas import EnrichRequest, MeasurementLoopsOut, MeasurementsOut, SpectrumOut, TapeLoop
+from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services.datasets import queue
+from bodyatlas.body.export import load_body_vertices
+from bodyatlas.body.measurements import measurement_loops as body_measurement_loops
+from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+from bodyatlas.body.template import load_template
+from bodyatlas.jobs import new_derived_body
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Body, Job
 from bodyatlas.store.repositories import BodyRepository, Tenant
 from bodyatlas.units import MM_PER_UNIT
+
+TAPE_LOOPS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth")  # the girths the viewer draws
 
 
 def get_body(s: Session, body_id: str, tenant: Tenant) -> Body:
@@ -58,6 +67,17 @@ def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: st
     return export_mesh(vertices, template.faces, fmt, extras=extras)
 
 
+def measurement_loops(body: Body, blobs: FolderBlobStore, names: tuple[str, ...] = TAPE_LOOPS) -> MeasurementLoopsOut:
+    """Each girth's plane and tape loop on the body's mesh, as `body.measurements.measure` takes it."""
+    if body.mesh_key is None:
+        raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
+    vertices = load_body_vertices(blobs.get(body.mesh_key), load_template().n_vertices)
+    loops = {n: TapeLoop(origin=np.round(x["origin"], 3).tolist(), normal=np.round(x["normal"], 6).tolist(),
+                         points=np.round(x["loop"], 3).tolist(), length=round(x["length"], 2))
+             for n, x in body_measurement_loops(vertices, names).items()}
+    return MeasurementLoopsOut(body_id=body.id, loops=loops)
+
+
 def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
     if body.spectrum_key is None:
         raise Conflict(f"body {body.id} has no spectrum yet (state {body.state}, stage {body.stage})")
@@ -69,27 +89,15 @@ def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
 
 def enrich(s: Session, body: Body, req: EnrichRequest) -> tuple[Body, Job]:
     """A new body: `body` moved along the population's measurement directions by `deltas`."""
-    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-    from bodyatlas.api.services.datasets import queue
-    from bodyatlas.worker.tasks import pipeline_task_ids
-
-    require_core("bodyatlas.population", "shape enrichment", 6)
     unknown = [k for k in req.deltas if k not in CANONICAL_MEASUREMENTS]
     if unknown:
         raise ValueError(f"unknown measurement {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")
     if body.mesh_key is None:
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
     f = MM_PER_UNIT[req.unit]
-    new = Body(dataset_id=body.dataset_id, source="enriched", parent_id=body.id, gender=body.gender,
-               name=f"{body.name or body.id} enriched", state="PENDING",
-               target={k: float(v) * f for k, v in req.deltas.items()})
-    s.add(new)
-    s.flush()
-    job = Job(kind="enrich", body_id=new.id, dataset_id=body.dataset_id, state="PENDING", stage="queued")
-    s.add(job)
-    s.flush()
-    job.task_ids = pipeline_task_ids(job.id, "enriched")
-    new.job_id = job.id
+    new, job = new_derived_body(s, body, "enriched", "enrich", gender=body.gender,
+                                name=f"{body.name or body.id} enriched",
+                                target={k: float(v) * f for k, v in req.deltas.items()})
     s.commit()
     queue([(new.id, job.id, "enriched")])  # a broker that is down: 503, and the reaper publishes it later
     return new, job

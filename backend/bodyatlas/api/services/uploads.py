@@ -16,12 +16,14 @@ from typing import BinaryIO
 import numpy as np
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.schemas import (FileResult, MeasurementUploadOut, RowResult, ScanUploadOut, SyntheticOut)
-from bodyatlas.api.services import require_core
-from bodyatlas.api.services.datasets import new_body_with_job, queue, require_kind
+from bodyatlas.api.schemas import (AnalysisCreate, FileResult, MeasurementUploadOut, RowResult, ScanUploadOut, SyntheticOut)
+from bodyatlas.api.services.datasets import queue, require_kind
+from bodyatlas.jobs import new_analysis_with_job, new_body_with_job
+from bodyatlas.body.demo import sample_demo_population
+from bodyatlas.body.tables import read_population_table
 from bodyatlas.settings import Settings
 from bodyatlas.store.blobs import BlobTooLarge, FolderBlobStore
-from bodyatlas.store.models import Analysis, Dataset, Job
+from bodyatlas.store.models import Dataset
 
 SCAN_FORMATS = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".glb": "glb", ".gltf": "gltf"}
 _CHUNK = 1 << 20
@@ -193,10 +195,7 @@ def upload_scans(s: Session, ds: Dataset, files: list[tuple[str, BinaryIO]], blo
 def upload_measurements(s: Session, ds: Dataset, data: bytes, settings: Settings,
                         unit: str | None = None) -> MeasurementUploadOut:
     """Validate a measurement CSV row by row; each valid row becomes a body to synthesise."""
-    from bodyatlas.body.tables import read_population_table
-
     require_kind(ds, "measurements")
-    require_core("bodyatlas.body.synthesis", "synthesis from measurements", 3)
     try:
         table = read_population_table(data, unit=unit, max_rows=settings.max_rows)
     except csv.Error as exc:  # e.g. a cell over the csv module's field limit (131,072 characters)
@@ -222,10 +221,6 @@ def upload_synthetic(s: Session, ds: Dataset, n: int, seed: int, analyse: bool =
                      analysis_params: dict | None = None) -> SyntheticOut:
     """Draw n people from the demo distribution; each becomes a body to synthesise."""
     require_kind(ds, "synthetic")
-    require_core("bodyatlas.body.demo", "the demo distribution", 3)
-    require_core("bodyatlas.body.synthesis", "synthesis from measurements", 3)
-    from bodyatlas.body.demo import sample_demo_population
-
     targets, genders = sample_demo_population(n, seed)
     created = []
     for i in range(n):
@@ -243,17 +238,4 @@ def upload_synthetic(s: Session, ds: Dataset, n: int, seed: int, analyse: bool =
 
 def queue_analysis_rows(s: Session, ds: Dataset, params: dict) -> tuple[str, str]:
     """Create an analysis and its job (not yet queued): (analysis_id, job_id)."""
-    from bodyatlas.api.schemas import AnalysisCreate
-    from bodyatlas.worker.tasks import stage_task_id
-
-    p = AnalysisCreate(**params).model_dump()
-    a = Analysis(dataset_id=ds.id, state="PENDING", params=p)
-    s.add(a)
-    s.flush()
-    job = Job(kind="analysis", dataset_id=ds.id, analysis_id=a.id, state="PENDING", stage="queued",
-              message="queued: starts once every body of the dataset has finished")
-    s.add(job)
-    s.flush()
-    job.task_ids = [stage_task_id(job.id, "analysis")]
-    a.job_id = job.id
-    return a.id, job.id
+    return new_analysis_with_job(s, ds, AnalysisCreate(**params).model_dump())
