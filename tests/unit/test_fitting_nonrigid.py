@@ -7,7 +7,7 @@ import numpy as np
 import trimesh
 
 from bodyatlas.fitting.initial import mesh_vertex_normals, region_weights
-from bodyatlas.fitting.nonrigid import boundary_vertices, refine_nonrigid
+from bodyatlas.fitting.nonrigid import boundary_vertices, point_cloud_border, refine_nonrigid, scan_border
 
 
 def test_refinement_reaches_scan_and_bridges_a_hole(template):
@@ -41,3 +41,24 @@ def test_border_vertices_of_an_open_mesh():
     assert border.any()
     assert np.allclose(grid.vertices[border, 2], 0.5)
     assert not boundary_vertices(grid.faces, len(grid.vertices)).any()
+
+
+def test_point_cloud_border_marks_a_holes_rim_not_the_surface():
+    # a noisy point cloud of a 150 mm sphere (no faces) with a 50 mm hole at the top
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(60_000, 3))
+    nrm = d / np.linalg.norm(d, axis=1, keepdims=True)
+    pts = 150.0 * nrm + rng.normal(0, 1.0, size=(len(nrm), 1)) * nrm
+    top = np.array([0.0, 0.0, 150.0])
+    keep = np.linalg.norm(pts - top, axis=1) > 50.0
+    pts, nrm = pts[keep], nrm[keep]
+    border = point_cloud_border(pts, nrm)
+    spacing = np.sqrt(4 * np.pi * 150.0 ** 2 / len(pts))
+    r = np.linalg.norm(pts - top, axis=1)
+    rim = r < 50.0 + 0.5 * spacing
+    far = r > 50.0 + 4 * spacing
+    assert rim.sum() > 20 and border[rim].mean() > 0.9  # the rim is found
+    assert border[far].mean() < 0.02  # noise does not make the surface look torn
+    # with faces the mesh's own edges decide, as before
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    assert not scan_border(mesh.vertices, mesh.faces, mesh.vertex_normals).any()

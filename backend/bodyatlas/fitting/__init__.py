@@ -12,7 +12,8 @@
    similarity, fitted with a robust point-to-surface loss in torch, the height phenotype
    started from the scan's stature;
 4. `nonrigid`: landmark-weighted Gauss-Newton non-rigid ICP with a stiffness schedule,
-   low weight on face and hands, holes ignored by distance/normal/border rejection;
+   low weight on face and hands, holes ignored by distance/normal/border rejection (the border of a point cloud's holes
+   found from its points' neighbourhoods);
 5. `report`: residuals both ways, coverage, landmark errors, the landmarks detected on the
    scan with a confidence each (`landmarks.detect_landmarks`), what the clean-up removed,
    measurements, runtime and a quality flag ("good", "poor", "failed") from the fit's own
@@ -104,7 +105,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
     from bodyatlas.body.template import load_template
     from bodyatlas.fitting.initial import fit_body_model, gender_value, mesh_vertex_normals, region_weights
     from bodyatlas.fitting.landmarks import detect_landmarks, landmark_ids, read_landmarks
-    from bodyatlas.fitting.nonrigid import boundary_vertices, refine_nonrigid
+    from bodyatlas.fitting.nonrigid import refine_nonrigid, scan_border
     from bodyatlas.fitting.normalize import normalize_scan, orient_normals, vertex_normals
     from bodyatlas.fitting.cleanup import clean_scan
     from bodyatlas.fitting.io import MIN_POINTS
@@ -180,7 +181,7 @@ def fit_scan(points_or_mesh, landmarks=None, gender=None, unit: str = "auto", *,
                                 "model fit of the close candidates" if orientation["checked"] else "ICP score")
     times["initial_fit_s"] = time.perf_counter() - t
 
-    border = boundary_vertices(scan.faces, len(ns.points))
+    border = scan_border(ns.points, scan.faces, normals)  # holes' rims: nothing there pulls the body into a hole
     lm_targets = np.array([lm_mm[n] for n in lm_names]).reshape(-1, 3)
     if init.robust_residual_mm > NON_HUMAN_MEDIAN_MM:
         refined = init.vertices  # nothing body-like to refine onto

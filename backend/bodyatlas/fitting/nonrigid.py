@@ -21,7 +21,10 @@ noise. Targets:
   surface instead of bunching. Dropped when farther than the level's distance threshold,
   when the normals disagree by more than 60 deg, or when p lies on the scan's border:
   where the scan has a hole nothing pulls the body into it, and the stiffness fills in
-  the shape from around.
+  the shape from around. A vertex over a hole finds its nearest point on the hole's rim,
+  so without the border (a point cloud has no edges to mark it: `point_cloud_border`
+  finds it from the points) the body over a hole is dragged to the rim, a face missing
+  from a point cloud came out 2 mm worse on average than from the model alone.
 * scan -> body: each scan point pulls its nearest vertex (averaged per vertex), so every
   part of the scan is covered, concave parts too.
 
@@ -63,6 +66,47 @@ def boundary_vertices(faces: np.ndarray | None, n: int) -> np.ndarray:
     out[b // n] = True
     out[b % n] = True
     return out
+
+
+def point_cloud_border(points: np.ndarray, normals: np.ndarray, k: int = 30, max_gap: float = np.pi / 2,
+                       chunk: int = 200_000) -> np.ndarray:
+    """(N,) True for points of a face-less scan on the border of a hole (the angle criterion of PCL's
+    BoundaryEstimation).
+
+    The k nearest neighbours q_j of p are projected on p's tangent plane (normal n) and their
+    angles around n sorted; p is on a border when the largest gap between consecutive angles
+    exceeds `max_gap`: inside the surface the neighbours surround p, on a hole's rim they lie
+    on one side only. A point cloud has no triangles whose unshared edges mark the holes.
+    k = 30: for k points at random angles P(largest gap > pi/2) ~ k (3/4)^(k-1), 21 % at k = 16,
+    0.6 % at k = 30, so an irregularly sampled surface does not look torn.
+    """
+    points = np.asarray(points, float)
+    n_all = np.asarray(normals, float)
+    out = np.zeros(len(points), bool)
+    if len(points) <= k:
+        return out
+    tree = cKDTree(points)
+    for s in range(0, len(points), chunk):
+        p, n = points[s:s + chunk], n_all[s:s + chunk]
+        _, nb = tree.query(p, k=k + 1, workers=2)
+        off = points[nb[:, 1:]] - p[:, None, :]
+        # a tangent basis (u, v) per point: u = n x e, e the axis least aligned with n
+        e = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        u = np.cross(n, e)
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        v = np.cross(n, u)
+        ang = np.sort(np.arctan2(np.einsum("ijk,ik->ij", off, v), np.einsum("ijk,ik->ij", off, u)), axis=1)
+        gaps = np.diff(np.concatenate([ang, ang[:, :1] + 2 * np.pi], axis=1), axis=1)
+        out[s:s + chunk] = gaps.max(axis=1) > max_gap
+    return out
+
+
+def scan_border(points: np.ndarray, faces: np.ndarray | None, normals: np.ndarray) -> np.ndarray:
+    """(N,) True for scan points on a hole's border: from the mesh's edges, or for a point cloud
+    from its neighbourhoods (`point_cloud_border`)."""
+    if faces is not None and len(faces):
+        return boundary_vertices(faces, len(points))
+    return point_cloud_border(points, normals)
 
 
 def refine_nonrigid(x0: np.ndarray, faces: np.ndarray, skin_mask: np.ndarray, data_weight: np.ndarray,
