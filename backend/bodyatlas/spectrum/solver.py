@@ -26,6 +26,17 @@ LaPy). A looser tolerance saves 15-20% of the solves but lets Lanczos stop befor
 found every copy of an exactly repeated eigenvalue (symmetric meshes), which the slice's
 certificate assumes.
 
+Completeness, proven by Sylvester's law of inertia: for a cut point c that is not an
+eigenvalue, the congruence A − cB = P L D Lᵀ Pᵀ gives ν(D) = ν(A − cB) = #{λ < c}
+(ν: number of negative entries; B is positive definite, so A − cB ≺ 0 on exactly the span
+of the eigenvectors with λ < c). The count of negative pivots of one more LDLᵀ
+factorisation, at a cut just above the k-th value found (and past any copies of it),
+must equal the number of values found below that cut (`inertia_check`); every value found
+is a converged eigenvalue, so equality proves that none below the cut is missing, copies
+of repeated eigenvalues included. On a mismatch the slices are re-solved with more
+Lanczos vectors (located by the same count at each slice's shift), and if the count still
+disagrees an `IncompleteSpectrumError` is raised: an incomplete spectrum is never returned.
+
 Shift placement: the first slice sits just below 0; the eigenvalue density seen there
 (Weyl's law: the counting function of a surface Laplacian grows about linearly)
 places the others. Bodies of one topology have similar spectra, so a batch places every
@@ -65,11 +76,30 @@ class Slice:
     seconds: float
 
 
+class IncompleteSpectrumError(RuntimeError):
+    """The inertia count disagrees with the eigenvalues found: some are missing (or doubled)."""
+
+
+@dataclass(frozen=True)
+class InertiaCheck:
+    """ν(A − cB) (the eigenvalues below `cut`, by Sylvester) against the values found below it."""
+
+    cut: float
+    found: int  # values found below `cut`
+    expected: int  # negative pivots of the LDLᵀ factorisation of A − cB
+
+    @property
+    def ok(self) -> bool:
+        return self.found == self.expected
+
+
 @dataclass
 class Solution:
     eigenvalues: np.ndarray  # the smallest `k` (sorted, zero modes included)
     slices: list[Slice] = field(default_factory=list)
     seconds: float = 0.0
+    check: InertiaCheck | None = None  # the count that proves no value below check.cut is missing
+    check_seconds: float = 0.0
 
     @property
     def shifts(self) -> list[float]:
@@ -142,6 +172,51 @@ def factorize(matrix) -> object:
         _SYMBOLIC.pop(key, None)
         return splu(m)
     return solver
+
+
+def negative_count(stiffness, mass, cut: float) -> int:
+    """ν(A − cB): the negative pivots of an LDLᵀ factorisation = #{λ < cut} (Sylvester's law of inertia).
+
+    QDLDL's D (`factors()`), the same symbolic analysis as the slices; where QDLDL is not
+    usable, SuperLU in symmetric mode (no row pivoting: U's diagonal is D).
+    """
+    m = sp.csc_matrix(stiffness - cut * sp.csc_matrix(mass))
+    solver = factorize(m)
+    if hasattr(solver, "factors"):
+        return int(np.count_nonzero(solver.factors()[1] < 0))
+    m.sort_indices()
+    lu = splu(m, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise IncompleteSpectrumError(f"no symmetric factorisation of A - {cut:g} B to count its inertia")
+    return int(np.count_nonzero(lu.U.diagonal() < 0))
+
+
+def check_cut(values: np.ndarray, k: int, top: float = np.inf) -> float:
+    """A cut point just above the k-th value of `values` (sorted) and past every copy of it.
+
+    Values closer than 1e-6 (relative) are taken as copies of one eigenvalue; the cut is
+    the midpoint to the next distinct value found, or, beyond the last one, a quarter of
+    the mean spacing above it (capped by `top`, the end of the certified range): far
+    enough from any eigenvalue for a stable factorisation.
+    """
+    v = np.sort(np.asarray(values, dtype=float))
+    scale = max(float(np.max(np.abs(v))), 1e-300)
+    j = k - 1
+    while j + 1 < len(v) and v[j + 1] - v[j] <= 1e-6 * scale:
+        j += 1
+    if j + 1 < len(v):
+        return float(0.5 * (v[j] + v[j + 1]))
+    spacing = (v[-1] - v[0]) / max(len(v) - 1, 1)
+    cut = v[-1] + 0.25 * spacing
+    return float(min(cut, 0.5 * (v[-1] + top))) if top > v[-1] else float(cut)
+
+
+def inertia_check(stiffness, mass, values: np.ndarray, k: int, top: float = np.inf) -> InertiaCheck:
+    """Sylvester's count at `check_cut(values, k)`: `.ok` proves every eigenvalue below the cut is in `values`."""
+    cut = check_cut(values, k, top)
+    with threadpool_limits(1):
+        expected = negative_count(stiffness, mass, cut)
+    return InertiaCheck(cut, int(np.count_nonzero(np.asarray(values) < cut)), expected)
 
 
 def _nearest_eigenvalues(stiffness, mass, shift: float, m: int, tol: float) -> np.ndarray:
@@ -274,8 +349,8 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
     n_jobs = n_jobs or default_jobs()
     # one shift-invert solve is best when the slices would not be much smaller than k
     if k <= 1.5 * slice_size or k + slice_size >= n - 2:
-        s = solve_slice(stiffness, mass, _first_shift(stiffness, mass), k, tol)
-        return Solution(s.eigenvalues[:k], [s], time.perf_counter() - t0)
+        slices = [solve_slice(stiffness, mass, _first_shift(stiffness, mass), k, tol)]
+        return _proven(stiffness, mass, slices, k, tol, None, t0)
     slices: list[Slice] = []
     pool = _executor(n_jobs)
     try:
@@ -305,10 +380,56 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
                 shifts = [top.hi + width * 0.8 * (i + 1) for i in range(max(1, n_jobs))]
         else:
             raise RuntimeError(f"spectrum slicing did not cover {k} eigenvalues in {max_rounds} rounds")
+        return _proven(stiffness, mass, slices, k, tol, pool, t0, floor)
     finally:
         if pool is not None:
             pool.shutdown()
-    return Solution(values[:k], sorted(slices, key=lambda s: s.shift), time.perf_counter() - t0)
+
+
+def _values(slices: list[Slice], floor: float | None) -> tuple[np.ndarray, float]:
+    """The values found and the top of the range they cover (one slice: all of its values)."""
+    if len(slices) == 1:
+        return slices[0].eigenvalues, np.inf
+    values, gaps = merge_slices(slices, floor if floor is not None else -np.inf)
+    top = gaps[0][0] if gaps else max(s.hi for s in slices)
+    return values, top
+
+
+def _proven(stiffness, mass, slices: list[Slice], k: int, tol: float, pool, t0: float,
+            floor: float | None = None, max_repairs: int = 3) -> Solution:
+    """The slices' k smallest values once Sylvester's count agrees; re-solves slices until it does.
+
+    A mismatch is located by the same count at each slice's shift: the first shift below
+    which values are missing, and the slice below it, are re-solved with twice the
+    Lanczos vectors (nearest values: a wider certified radius that takes in every copy of
+    a multiplet); a mismatch above every shift re-solves the top slice.
+    """
+    slices = sorted(slices, key=lambda s: s.shift)
+    n = stiffness.shape[0]
+    t_check = 0.0
+    for attempt in range(max_repairs + 1):
+        values, top = _values(slices, floor)
+        c0 = time.perf_counter()
+        check = inertia_check(stiffness, mass, values, k, top)
+        t_check += time.perf_counter() - c0
+        if check.ok and len(values) >= k:
+            return Solution(values[:k], slices, time.perf_counter() - t0, check, t_check)
+        if attempt == max_repairs:
+            break
+        redo = {len(slices) - 1}
+        for i, s in enumerate(slices):
+            if s.shift > check.cut:
+                break
+            if s.shift > (floor if floor is not None else -np.inf) and \
+                    negative_count(stiffness, mass, s.shift) != np.count_nonzero(values < s.shift):
+                redo = {max(i - 1, 0), i}
+                break
+        jobs = [(stiffness, mass, slices[i].shift, min(2 * len(slices[i].eigenvalues), n - 2), tol) for i in sorted(redo)]
+        for i, new in zip(sorted(redo), _run(jobs, pool)):
+            slices[i] = new
+    raise IncompleteSpectrumError(
+        f"spectrum slicing found {check.found} eigenvalues below {check.cut:.6g}, but the inertia of "
+        f"A - {check.cut:.6g} B counts {check.expected} (Sylvester), after {max_repairs} re-solves")
 
 
 def reference_eigenvalues(stiffness, mass, k: int, tol: float = 1e-12) -> np.ndarray:
