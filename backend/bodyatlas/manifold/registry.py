@@ -16,6 +16,7 @@ from sklearn.neighbors import NeighborhoodComponentsAnalysis
 
 from bodyatlas.manifold.diffusion import DiffusionMap
 from bodyatlas.manifold.landmark_isomap import LandmarkIsomap
+from bodyatlas.manifold.landmark_map import LandmarkMap
 from bodyatlas.manifold.ppca import ProbabilisticPCA
 from bodyatlas.manifold.sammon import SammonMapping
 from bodyatlas.manifold.spe import StochasticProximityEmbedding
@@ -117,10 +118,29 @@ def make_embedding(name: str, n_components: int = 2, **params):
         raise ValueError(f"bad parameters for {key}: {exc}") from None
 
 
+# above this many rows a quadratic method runs on landmarks and places the rest (landmark_map.py)
+LANDMARK_MAP_ABOVE = 10_000
+LANDMARKS = 2000  # Sammon on 2,000 landmarks: ~4 CPU s; trustworthiness 0.95 at 100k rows (reports/spectra-scale.md)
+# linear (they scale already) or supervised methods: never through landmarks
+_DIRECT = frozenset({"pca", "ppca", "factor_analysis", "landmark_isomap"}) | SUPERVISED
+
+
+class _Method:
+    """`embed(name, ...)` as an estimator, for LandmarkMap's landmarks."""
+
+    def __init__(self, name, n_components, params):
+        self.name, self.n_components, self.params = name, n_components, params
+
+    def fit_transform(self, X, y=None):
+        return embed(self.name, X, self.n_components, **self.params)
+
+
 def embed(name: str, X, n_components: int = 2, labels=None, **params):
     """Fit method `name` on the rows of X and return the (n, n_components) map.
 
     Neighbourhood sizes are clipped below the number of points; NCA needs `labels`.
+    Above `LANDMARK_MAP_ABOVE` rows a non-linear method is fitted on `LANDMARKS` random
+    rows and the others are placed out-of-sample (`LandmarkMap`).
     """
     import numpy as np  # noqa: PLC0415
 
@@ -129,6 +149,8 @@ def embed(name: str, X, n_components: int = 2, labels=None, **params):
         raise ValueError("the feature matrix must be a finite 2-D array (one row per body)")
     key = name.lower().replace("-", "_")
     est = make_embedding(key, n_components, **params)
+    if len(X) > LANDMARK_MAP_ABOVE and key not in _DIRECT:
+        return LandmarkMap(_Method(key, n_components, params), n_landmarks=LANDMARKS).fit_transform(X)
     if key in _NEIGHBOURS and hasattr(est, "n_neighbors"):
         need = n_components * (n_components + 3) // 2 + 2 if key == "hessian_lle" else 2
         if len(X) <= max(need, 3):
