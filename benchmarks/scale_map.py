@@ -34,8 +34,11 @@ def plain_trustworthiness(X, Y, k: int = 10) -> float:
     r(i, j): the rank of j by distance from i in X (1 = nearest). Independent of scikit-learn.
     """
     n = len(X)
-    dx = ((X[:, None, :] - X[None, :, :]) ** 2).sum(-1)
-    dy = ((Y[:, None, :] - Y[None, :, :]) ** 2).sum(-1)
+    def sq_dist(A):  # |a|² + |b|² - 2 a·b: n x n without an n x n x d array
+        g = (A * A).sum(1)
+        return g[:, None] + g[None, :] - 2.0 * (A @ A.T)
+
+    dx, dy = sq_dist(np.asarray(X, float)), sq_dist(np.asarray(Y, float))
     np.fill_diagonal(dx, np.inf)
     np.fill_diagonal(dy, np.inf)
     rank_x = np.empty((n, n), dtype=np.int64)
@@ -75,7 +78,9 @@ def main(argv=None) -> int:
 
     Y, map_s, map_cpu, map_load = timed(lambda: registry.embed("sammon", X, 2))
     Y_pca, pca_s, pca_cpu, pca_load = timed(lambda: PCA(2, svd_solver="randomized", random_state=0).fit_transform(X))
+    print(f"landmark map {map_s:.1f} s ({map_cpu:.1f} CPU s), PCA {pca_s:.1f} s, load {map_load:.1f}", flush=True)
     labels, cl_s, cl_cpu, cl_load = timed(lambda: cluster_features(X, 6, "ward"))
+    print(f"clusters {cl_s:.1f} s ({cl_cpu:.1f} CPU s), load {cl_load:.1f}", flush=True)
     ari = adjusted_rand_score(truth, labels)
     tw = {}
     for seed in (0, 1):
