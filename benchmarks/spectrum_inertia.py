@@ -56,7 +56,7 @@ def main(argv=None) -> int:
         warm, warm_cpu = cpu(lambda: solver.inertia_check(a, b, sol.eigenvalues, k))
         solver._SYMBOLIC.clear()
         cold, cold_cpu = cpu(lambda: solver.inertia_check(a, b, sol.eigenvalues, k))
-        assert warm == cold == sol.check
+        assert warm.ok and warm == cold  # on the k values returned (the solve checked all it found)
         ld = max(load0, os.getloadavg()[0])
         rows.append(f"| {name} | {mass} | {k} | {sol.check.cut:.2f} | {sol.check.found} / {sol.check.expected} | "
                     f"{solve_cpu:.2f} | {warm_cpu:.3f} | {cold_cpu:.3f} | {100 * warm_cpu / solve_cpu:.1f}% | {ld:.1f} |")
