@@ -257,19 +257,26 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
                 for r in [*single, *pops] if "cpu_ratio" in r and abs(r["lapy_load"] - r["ours_load"]) > 2],
               "",
               "## Not measured here (on paper)", "",
-              "- 100,000 spectra embedded and clustered: `benchmarks/scale_map.py` (reports/spectra-scale.md) times a "
-              "2-D PCA map and Ward through sub-clusters (`population/clusters.py`: exact scipy Ward below 20,000 rows, "
-              "above it PCA(20) + MiniBatchKMeans(1,000) and Ward on the centroids) on synthetic spectrum-like rows; "
-              "its map's trustworthiness is below the 0.95 target. A landmark map (`manifold/landmark_isomap.py`) "
-              "with out-of-sample placement is the next step, not built here.",
+              "- 100,000 spectra embedded and clustered: `benchmarks/scale_map.py` (reports/spectra-scale.md) times the "
+              "analysis' map route (above 10,000 rows a landmark map, `manifold/landmark_map.py`: Sammon on 2,000 "
+              "landmarks, the rest placed out-of-sample) and Ward through sub-clusters (`population/clusters.py`: exact "
+              "scipy Ward below 20,000 rows, above it PCA(20) + MiniBatchKMeans(1,000) and Ward on the centroids) on "
+              "synthetic spectrum-like rows; its figures are in that report.",
               "- A million bodies on the Celery/Redis deployment: the spectrum stage is per body and its cost is the "
               "single-core population figure above per body; a worker process keeps one `PopulationSolver` per "
               "(operator, k), so its topology checks and symbolic factorisation are paid once per process, and "
               "throughput scales with the number of `heavy` worker processes (one core each). Redis carries only "
               "task ids; spectra go to the content-addressed blob store.",
               ]
+    text = "\n".join(lines) + "\n"
+    # keep the inertia section that benchmarks/spectrum_inertia.py writes into this report
+    old = open(path).read() if os.path.exists(path) else ""
+    begin, end = "<!-- inertia:begin -->", "<!-- inertia:end -->"
+    if begin in old and end in old:
+        kept = old[old.index(begin):old.index(end) + len(end)]
+        text = text.replace("## How to read it", kept + "\n\n## How to read it", 1)
     with open(path, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write(text)
 
 
 def _lapy_version() -> str:

@@ -53,10 +53,12 @@ def main(argv=None) -> int:
         load0 = os.getloadavg()[0]
         sol, solve_cpu = cpu(lambda: solver.smallest_eigenvalues(a, b, k, n_jobs=1))
         assert sol.check.ok, sol.check
-        warm, warm_cpu = cpu(lambda: solver.inertia_check(a, b, sol.eigenvalues, k))
+        # every value the slices found (more than k): the cut then sits between two found values
+        found = solver._values(sol.slices, solver._first_shift(a, b))[0]
+        warm, warm_cpu = cpu(lambda: solver.inertia_check(a, b, found, k))
         solver._SYMBOLIC.clear()
-        cold, cold_cpu = cpu(lambda: solver.inertia_check(a, b, sol.eigenvalues, k))
-        assert warm.ok and warm == cold  # on the k values returned (the solve checked all it found)
+        cold, cold_cpu = cpu(lambda: solver.inertia_check(a, b, found, k))
+        assert warm == cold == sol.check
         ld = max(load0, os.getloadavg()[0])
         rows.append(f"| {name} | {mass} | {k} | {sol.check.cut:.2f} | {sol.check.found} / {sol.check.expected} | "
                     f"{solve_cpu:.2f} | {warm_cpu:.3f} | {cold_cpu:.3f} | {100 * warm_cpu / solve_cpu:.1f}% | {ld:.1f} |")

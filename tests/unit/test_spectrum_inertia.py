@@ -72,3 +72,11 @@ def test_an_unrepairable_spectrum_raises(sphere_problem):
     slices[1] = replace(slices[1], eigenvalues=np.delete(slices[1].eigenvalues, 3))
     with pytest.raises(IncompleteSpectrumError, match="Sylvester"):
         _proven(a, b, slices, 121, 0.0, None, 0.0, _first_shift(a, b), max_repairs=0)
+
+
+def test_one_slice_spectrum_passes_the_count(sphere_problem):
+    a, b, sol = sphere_problem
+    small = smallest_eigenvalues(a, b, 9, n_jobs=1)  # l <= 2: one shift-invert solve, cut after the quintuplet
+    assert len(small.slices) == 1 and small.check.ok
+    assert small.check.cut > small.eigenvalues[-1]
+    np.testing.assert_allclose(small.eigenvalues, sol.eigenvalues[:9], rtol=1e-9, atol=1e-12)

@@ -349,7 +349,8 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
     n_jobs = n_jobs or default_jobs()
     # one shift-invert solve is best when the slices would not be much smaller than k
     if k <= 1.5 * slice_size or k + slice_size >= n - 2:
-        slices = [solve_slice(stiffness, mass, _first_shift(stiffness, mass), k, tol)]
+        # two values beyond k: the inertia check's cut can then sit between values found
+        slices = [solve_slice(stiffness, mass, _first_shift(stiffness, mass), min(k + 2, n - 2), tol)]
         return _proven(stiffness, mass, slices, k, tol, None, t0)
     slices: list[Slice] = []
     pool = _executor(n_jobs)
