@@ -173,6 +173,13 @@ def test_mjcf_parses_and_loads_in_mujoco_with_the_body_mass(app_env):
     assert float(model.body_mass.sum()) == pytest.approx(mass, rel=1e-6)
 
 
+def template_min_z():
+    from bodyatlas.body.template import load_template
+
+    t = load_template()
+    return float(t.vertices[t.component_labels == 0, 2].min())
+
+
 def test_glb_with_inertia_carries_it_in_the_scene_extras(app_env):
     import pygltflib
 
@@ -187,8 +194,10 @@ def test_glb_with_inertia_carries_it_in_the_scene_extras(app_env):
     assert len(extras["segments"]) == 14 and set(extras["segments"]) == set(SEGMENTS)
     assert extras["mass_kg"] == doc["mass_kg"]
     assert sum(seg["mass_kg"] for seg in extras["segments"].values()) == pytest.approx(extras["mass_kg"], rel=1e-5)
-    x, y, z = doc["com_mm"]  # the GLB's frame: Y up, metres
+    ox, oy, oz = gltf.scenes[gltf.scene].extras["bodyatlas_export"]["origin_mm_zup"]  # feet on the floor
+    x, y, z = np.subtract(doc["com_mm"], [ox, oy, oz])  # the GLB's frame: Y up, metres, from that origin
     assert extras["com_m"] == pytest.approx([x / 1000, z / 1000, -y / 1000], abs=1e-6)
+    assert oz == pytest.approx(template_min_z(), abs=1e-3) and 0.8 < extras["com_m"][1] < 1.2  # the COM moved up
     # the same mesh as without inertia
     import trimesh
 

@@ -197,10 +197,10 @@ def test_glb_keeps_skeleton_and_skin(template, synthesized):
     import pygltflib
     import trimesh
 
-    from bodyatlas.body.export import estimate_bone_heads, export_mesh
+    from bodyatlas.body.export import EXPORT_PRESETS, estimate_bone_heads, export_mesh
 
     v = synthesized.vertices[0].astype(float)
-    data = export_mesh(v, template.faces, "glb")
+    data = export_mesh(v, template.faces, "glb", options=EXPORT_PRESETS["native"]["glb"])  # the body frame
     assert len(data) < 1.5e6
     g = pygltflib.GLTF2.load_from_bytes(data)
     skin = g.skins[0]

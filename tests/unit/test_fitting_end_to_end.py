@@ -115,11 +115,13 @@ def test_cli_writes_body_and_report(tmp_path, small_scan, capsys):
     trimesh.PointCloud(scan.vertices).export(cloud)  # a bare point cloud this time
     lm = tmp_path / "lm.json"
     lm.write_text(json.dumps(meta["landmarks"]))
-    out, report = tmp_path / "body.ply", tmp_path / "report.json"
-    code = main(["fit", str(cloud), "--out", str(out), "--landmarks", str(lm), "--report", str(report), "--json"])
+    out, report = tmp_path / "body.obj", tmp_path / "report.json"
+    code = main(["fit", str(cloud), "--out", str(out), "--landmarks", str(lm), "--report", str(report), "--json",
+                 "--preset", "unity"])
     assert code == 0
     body = trimesh.load(out, process=False)
-    assert len(body.vertices) == 13718
+    assert len(body.vertices) == 13348  # skin only, Y up, metres, feet on the floor
+    assert abs(body.vertices[:, 1].min()) < 1e-6 and 1.0 < body.vertices[:, 1].max() < 2.2
     rep = json.loads(report.read_text())
     assert rep["quality"] in ("good", "poor") and rep["scan_to_body"]["p95_mm"] < 15
     printed = json.loads(capsys.readouterr().out)

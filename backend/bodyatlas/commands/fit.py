@@ -1,13 +1,15 @@
 """`bodyatlas fit SCAN --out REGISTERED.ply`: register a body scan to the template.
 
 Writes the registered body (the template's vertices in the template's order, mm, the
-template's frame) and, with --report, the fit report as JSON. A fit whose residuals are
+template's frame; --preset blender|clo|unity or --up/--out-unit/--floor/--normals/--skin-only
+for another frame, see body.export) and, with --report, the fit report as JSON. A fit whose residuals are
 too high to trust (quality "failed", e.g. a scan that is not a body) writes the report
 but no mesh, and exits with code 3.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -27,6 +29,16 @@ def register(sub) -> None:
     p.add_argument("--gender", choices=["male", "female"], default=None)
     p.add_argument("--unit", choices=["auto", "mm", "cm", "m", "in"], default="auto",
                    help="the scan's unit (default: detected from the body's height)")
+    p.add_argument("--preset", choices=("native", "blender", "clo", "unity"), default=None,
+                   help="the registered body's frame for that tool (default: GLB feet on the floor, PLY/OBJ "
+                        "Z up mm as the service stores them)")
+    p.add_argument("--up", choices=("y", "z"), default=None, help="the registered body's up axis (PLY/OBJ)")
+    p.add_argument("--out-unit", choices=("m", "cm", "mm"), default=None, help="the registered body's unit (PLY/OBJ)")
+    p.add_argument("--floor", action=argparse.BooleanOptionalAction, default=None,
+                   help="feet on the floor, centred horizontally")
+    p.add_argument("--normals", action=argparse.BooleanOptionalAction, default=None, help="write vertex normals")
+    p.add_argument("--skin-only", action=argparse.BooleanOptionalAction, default=None,
+                   help="drop eyes, teeth and tongue (13,348 vertices in template order)")
     p.add_argument("--report", type=Path, default=None, help="write the fit report here (JSON)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
@@ -50,13 +62,18 @@ def _summary(report: dict, out: Path | None) -> str:
 
 
 def run(args) -> int:
-    from bodyatlas.body.export import export_mesh
+    from bodyatlas.body.export import export_mesh, export_options
     from bodyatlas.body.template import load_template
     from bodyatlas.fitting import fit_scan
 
     fmt = FORMATS.get(args.out.suffix.lower())
     if fmt is None:
         raise CommandError(f"--out must end in one of {', '.join(FORMATS)}, got {args.out.name}", code=2)
+    try:  # before the fit: a bad combination costs no minute of fitting
+        options = export_options(fmt, args.preset, up=args.up, unit=args.out_unit, floor=args.floor,
+                                 normals=args.normals, skin_only=args.skin_only)
+    except ValueError as exc:
+        raise CommandError(str(exc), code=2) from exc
     if not args.scan.exists():
         raise CommandError(f"scan file {args.scan} does not exist")
     landmarks = None
@@ -73,7 +90,7 @@ def run(args) -> int:
     written = None
     if result.ok:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        data = export_mesh(result.vertices, load_template().faces, fmt)
+        data = export_mesh(result.vertices, load_template().faces, fmt, options=options)
         args.out.write_bytes(data.encode() if isinstance(data, str) else data)
         written = args.out
     emit({**report, "out": str(written) if written else None}, args.json, _summary(report, written))

@@ -5,12 +5,13 @@ from sqlalchemy.orm import Session
 
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params
+from bodyatlas.api.mesh_options import mesh_export_options
 from bodyatlas.api.routes import errors
 from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, InertiaOut, MeasurementsOut,
                                    Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
 from bodyatlas.api.services import inertia as inertia_service
-from bodyatlas.body.export import MEDIA_TYPES
+from bodyatlas.body.export import MEDIA_TYPES, ExportOptions
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.repositories import BodyRepository, JobRepository, Tenant
 
@@ -64,9 +65,14 @@ def body_report(body_id: str, s: Session = Depends(db_session), t: Tenant = Depe
 @router.get("/{body_id}/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}},
                                                   **errors(404, 409, 410, 422)})
 def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="GLB only: add the inertial model"),
-              density: str = Density, s: Session = Depends(db_session),
+              density: str = Density, options: ExportOptions | None = Depends(mesh_export_options),
+              s: Session = Depends(db_session),
               blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
-    """The body in template topology: glb (Y up, m), ply or obj (Z up, mm).
+    """The body in template topology: glb (Y up, m, feet on the floor), ply or obj (Z up, mm, as stored).
+
+    Export options (`preset=blender|clo|unity|native`, or `up`, `unit`, `floor`, `normals`,
+    `skin_only`) set the frame and content; the GLB's scene extras carry the frame
+    (`bodyatlas_export`) and the humanoid bone map (Unity / Mixamo names).
 
     With `inertia=true` (GLB only) the glTF scene's `extras` hold `bodyatlas_inertia`: the
     body's mass, centre of mass and inertia tensor and those of its 14 segments, in the
@@ -75,7 +81,7 @@ def body_mesh(body_id: str, fmt: str, inertia: bool = Query(False, description="
     (about a second); without `inertia` the GLB is as fast as before.
     """
     body = service.get_body(s, body_id, t)
-    data = service.mesh_bytes(body, fmt, blobs, inertia_density=density if inertia else None)
+    data = service.mesh_bytes(body, fmt, blobs, inertia_density=density if inertia else None, options=options)
     return Response(data, media_type=MEDIA_TYPES[fmt], headers={
         "Content-Disposition": f'attachment; filename="{body_id}.{fmt}"', "Cache-Control": "private, max-age=3600"})
 

@@ -2,27 +2,36 @@
 
 import functools
 
-from fastapi import APIRouter, HTTPException, Response
+from fastapi import APIRouter, Depends, HTTPException, Response
 
+from bodyatlas.api.mesh_options import mesh_export_options
 from bodyatlas.api.routes import errors
-from bodyatlas.body.export import MEDIA_TYPES, MESH_FORMATS, export_mesh
+from bodyatlas.body.export import MEDIA_TYPES, MESH_FORMATS, ExportOptions, export_mesh
+from bodyatlas.body.humanoid import humanoid_bone_map
 from bodyatlas.body.template import load_template
 
 router = APIRouter(prefix="/template", tags=["template"])
 
 
-@functools.lru_cache(maxsize=3)
-def _template_bytes(fmt: str) -> bytes:
+@functools.lru_cache(maxsize=16)
+def _template_bytes(fmt: str, options: ExportOptions) -> bytes:
     t = load_template()
-    return export_mesh(t.vertices, t.faces, fmt)
+    return export_mesh(t.vertices, t.faces, fmt, options=options)
 
 
-@router.get("/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}, **errors(404)})
-def template_mesh(fmt: str) -> Response:
+@router.get("/mesh.{fmt}", responses={200: {"content": {"model/gltf-binary": {}}}, **errors(404, 422)})
+def template_mesh(fmt: str, options: ExportOptions | None = Depends(mesh_export_options)) -> Response:
+    """The template body; the export options are those of /bodies/{id}/mesh.{fmt}."""
     if fmt not in MESH_FORMATS:
         raise HTTPException(404, f"unknown mesh format {fmt!r}: use one of {', '.join(MESH_FORMATS)}")
-    return Response(_template_bytes(fmt), media_type=MEDIA_TYPES[fmt],
+    return Response(_template_bytes(fmt, options), media_type=MEDIA_TYPES[fmt],
                     headers={"Cache-Control": "public, max-age=3600"})
+
+
+@router.get("/humanoid", responses=errors())
+def template_humanoid() -> dict:
+    """Anny's bones by Unity Humanoid and Mixamo names (also in every body GLB's scene extras)."""
+    return humanoid_bone_map()
 
 
 @router.get("", responses=errors())

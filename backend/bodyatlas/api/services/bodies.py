@@ -37,10 +37,12 @@ def report(body: Body) -> dict:
     return body.report
 
 
-def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: str | None = None) -> bytes:
-    """The mesh in `fmt`; with `inertia_density`, a GLB whose scene extras hold the body's inertial model."""
+def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: str | None = None,
+               options=None) -> bytes:
+    """The mesh in `fmt` and export `options` (body.export.ExportOptions, the format's default if None);
+    with `inertia_density`, a GLB whose scene extras hold the body's inertial model."""
     from bodyatlas.api.services.inertia import glb_extras
-    from bodyatlas.body.export import MESH_FORMATS, export_mesh, load_body_vertices
+    from bodyatlas.body.export import MESH_FORMATS, NATIVE, export_mesh, load_body_vertices
     from bodyatlas.body.template import load_template
 
     if fmt not in MESH_FORMATS:
@@ -50,12 +52,12 @@ def mesh_bytes(body: Body, fmt: str, blobs: FolderBlobStore, inertia_density: st
     if body.mesh_key is None:
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state})")
     data = blobs.get(body.mesh_key)
-    if fmt == "ply":
+    if fmt == "ply" and options in (None, NATIVE):
         return data  # stored as PLY already (template order, mm, Z up)
     template = load_template()
     vertices = load_body_vertices(data, template.n_vertices)
     extras = glb_extras(body, vertices, inertia_density, blobs) if inertia_density is not None else None
-    return export_mesh(vertices, template.faces, fmt, extras=extras)
+    return export_mesh(vertices, template.faces, fmt, extras=extras, options=options)
 
 
 def spectrum(body: Body, blobs: FolderBlobStore) -> SpectrumOut:
