@@ -25,6 +25,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from bodyatlas import __version__
 from bodyatlas.api.auth import authorize
+from bodyatlas.api.docs import install_docs
 from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
 from bodyatlas.api.routes import ValidationErrorOut  # noqa: F401 - documented by the routes
 from bodyatlas.api.routes import analyses, bodies, datasets, health, jobs, size_charts, template, uploads
@@ -158,7 +159,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if reaper is not None:
             reaper.stop()
 
-    app = FastAPI(title="BodyAtlas", version=__version__, lifespan=lifespan,
+    app = FastAPI(title="BodyAtlas", version=__version__, lifespan=lifespan, docs_url=None, redoc_url=None,
                   description="Anthropometric population analysis: bodies in one template topology, "
                               "spectra, the shape manifold, clusters and size charts. Lengths are millimetres "
                               "unless a `unit` says otherwise; lists are pages `{items, total, limit, offset}`; "
@@ -181,6 +182,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _document_only_declared_422(app)
 
     dist = settings.resolved_frontend_dir
+    install_docs(app, dist if dist and dist.exists() else None)  # before the "/" mount, which serves their assets
     if dist and dist.exists():
         app.mount("/", StaticFiles(directory=dist, html=True), name="frontend")
     else:
