@@ -346,6 +346,9 @@ export const api = {
   // bodies
   getBody: (id: string) => getJSON<Body>(`/bodies/${id}`),
   meshUrl: (id: string, fmt: "glb" | "ply" | "obj" = "glb") => `${API}/bodies/${id}/mesh.${fmt}`,
+  /** The GLB the viewer shows: the body frame (`preset=native`), where the inertia markers (body-frame
+   * centres of mass) belong; the viewer stands each body on the floor itself. Downloads use meshUrl. */
+  viewerMeshUrl: (id: string) => `${API}/bodies/${id}/mesh.glb?preset=native`,
   /** Segment masses, centres of mass and inertia tensors (computed on the first request: 1-2 s). */
   inertia: (id: string) => getJSON<Inertia>(`/bodies/${id}/inertia`),
   inertiaMjcfUrl: (id: string) => `${API}/bodies/${id}/inertia.xml`,

@@ -61,7 +61,7 @@ export const bodiesPage: Page = {
           window.bodyatlas.state.inertia = { bodyId: i.body_id, segments: Object.keys(i.segments).length, massKg: i.mass_kg };
           showMarkers();
         });
-        const r = await viewer.load(api.meshUrl(id), { measurements: b.measurements });
+        const r = await viewer.load(api.viewerMeshUrl(id), { measurements: b.measurements });
         meshShown = id;
         showMarkers();
         Object.assign(window.bodyatlas, { bodyId: id, vertices: r.vertices, loadMs: r.ms });
@@ -110,7 +110,7 @@ export const bodiesPage: Page = {
       repsStatus.textContent = `${a.method} analysis: ${withRep.length} clusters, each shown by its representative body.`;
       reps ??= new BodyViewer(repsEl, { girths: false });
       await reps.loadMany(withRep.map((c) => ({
-        url: api.meshUrl(c.representative_body_id!),
+        url: api.viewerMeshUrl(c.representative_body_id!),
         label: `${c.gender ? `${c.gender} ` : ""}cluster ${c.label} · ${c.size}`,
       })));
       window.bodyatlas.state.representatives = withRep.length;

@@ -267,7 +267,7 @@ export const datasetsPage: Page = {
       window.bodyatlas.nonBackground = () => viewer!.nonBackground();
       try {
         const body = bodiesById.get(id) ?? (await api.getBody(id));
-        const r = await viewer.load(api.meshUrl(id), { measurements: body.measurements });
+        const r = await viewer.load(api.viewerMeshUrl(id), { measurements: body.measurements });
         Object.assign(window.bodyatlas, { bodyId: id, vertices: r.vertices, loadMs: r.ms });
       } catch (e) {
         window.bodyatlas.error = String(e);

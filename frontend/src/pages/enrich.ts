@@ -62,7 +62,7 @@ export const enrichPage: Page = {
           body = await api.getBody(body.id);
         }
         if (mine !== request) return; // a newer slider position is on its way
-        await viewer.load(api.meshUrl(body.id), { measurements: body.measurements, keepCamera: true });
+        await viewer.load(api.viewerMeshUrl(body.id), { measurements: body.measurements, keepCamera: true });
         window.bodyatlas.bodyId = body.id;
         window.bodyatlas.state.enriched = body.id;
         status.textContent = `Enriched body ${body.id.slice(0, 8)}.`;
@@ -86,7 +86,7 @@ export const enrichPage: Page = {
 
     async function showBase(b: Body): Promise<void> {
       base = b;
-      const r = await viewer.load(api.meshUrl(b.id), { measurements: b.measurements, keepCamera: window.bodyatlas.vertices > 0 });
+      const r = await viewer.load(api.viewerMeshUrl(b.id), { measurements: b.measurements, keepCamera: window.bodyatlas.vertices > 0 });
       Object.assign(window.bodyatlas, { bodyId: b.id, vertices: r.vertices, loadMs: r.ms });
       compare(b, null);
       status.textContent = `Body ${b.id.slice(0, 8)}: move a slider.`;

@@ -149,7 +149,7 @@ export const explorerPage: Page = {
       }
       try {
         const body = bodies.get(id) ?? (await api.getBody(id));
-        const r = await viewer.load(api.meshUrl(id), { measurements: body.measurements });
+        const r = await viewer.load(api.viewerMeshUrl(id), { measurements: body.measurements });
         Object.assign(window.bodyatlas, { bodyId: id, vertices: r.vertices, loadMs: r.ms });
         info.replaceChildren(bodyInfo(body));
       } catch (e) {

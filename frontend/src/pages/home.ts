@@ -45,7 +45,7 @@ export const homePage: Page = {
         });
         if (job.state !== "SUCCESS") throw new Error(job.error ?? job.state);
         const body = await api.getBody(queued.body.id);
-        const r = await viewer.load(api.meshUrl(body.id), { measurements: body.measurements });
+        const r = await viewer.load(api.viewerMeshUrl(body.id), { measurements: body.measurements });
         window.bodyatlas.bodyId = body.id;
         status.textContent = `Demo body ${body.id.slice(0, 8)}: ${r.vertices.toLocaleString()} vertices.`;
       } catch (e) {
