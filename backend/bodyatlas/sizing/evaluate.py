@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bodyatlas.sizing.model import _EPS_MM, SizeChart
+from bodyatlas.sizing.uncertainty import bootstrap_share
 
 
 def out_by_mm(X: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -55,6 +56,7 @@ class ChartEvaluation:
     fit_strict: float = 0.0
     by_gender: dict = field(default_factory=dict)
     shadowed_sizes: list = field(default_factory=list)
+    fit_interval: tuple = (float("nan"), float("nan"))  # 95 % bootstrap interval of `fit`
 
     def to_dict(self) -> dict:
         return {
@@ -66,6 +68,7 @@ class ChartEvaluation:
             "outlier_dims": self.outlier_dims,
             "by_gender": self.by_gender,
             "shadowed_sizes": self.shadowed_sizes,
+            "fit_interval": list(self.fit_interval),
         }
 
 
@@ -126,4 +129,5 @@ def evaluate_chart(chart: SizeChart, population, strict: bool = False, genders=N
         outlier_dims=dims_report,
         fit_with_allowance=other_fit if strict else fit, fit_strict=fit if strict else other_fit,
         by_gender=by_gender, shadowed_sizes=chart.shadowed_sizes(),
+        fit_interval=bootstrap_share(any_fit, n_boot=500),
     )
