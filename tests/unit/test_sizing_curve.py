@@ -94,3 +94,18 @@ def test_the_curve_rises_with_diminishing_gains_and_certified_small_k(men):
     assert rows[3]["upper_bound"] is None
     with pytest.raises(ValueError, match="between 1 and 20"):
         coverage_curve(X, [101.6, 101.6], sizes=[0, 30])
+
+
+def test_the_cli_prints_the_curve_and_refuses_bad_widths(capsys):
+    from bodyatlas.cli import main
+
+    women = str(ANSUR / "ANSUR_II_FEMALE_train.csv")
+    assert main(["chart", "curve", "--population", women, "--dims", "chest_girth,waist_girth", "--width", "4,4",
+                 "--max-sizes", "3", "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert [r["n_sizes"] for r in out["curve"]] == [1, 2, 3] and out["n"] == 1385
+    assert out["curve"][2]["fit"] > out["curve"][0]["fit"]
+    assert main(["chart", "curve", "--population", women, "--dims", "chest_girth", "--width", "4,4"]) == 2
+    assert "one --width per dim" in capsys.readouterr().err

@@ -87,6 +87,19 @@ def register(sub) -> None:
     s.add_argument("--out", help="write to this file instead of printing")
     s.set_defaults(func=run_show)
 
+    cv = cs.add_parser("curve", help="how many sizes a market needs: held-out fit for 1..K sizes, with the certified gap")
+    cv.add_argument("--population", required=True, help="a measurement CSV or a `bodyatlas synth` folder")
+    cv.add_argument("--dims", required=True, help="comma-separated canonical dims, e.g. chest_girth,waist_girth")
+    cv.add_argument("--width", required=True, help="effective width per dim, comma-separated (in --unit)")
+    cv.add_argument("--unit", default="in")
+    cv.add_argument("--max-sizes", type=int, default=10, help="curve from 1 to this many sizes (at most 20)")
+    cv.add_argument("--gender", help="keep only male or female")
+    cv.add_argument("--holdout", type=float, default=0.3, help="share of people the optimiser never sees")
+    cv.add_argument("--bound-up-to", type=int, default=0, help="certify the gap to the best chart up to this K")
+    cv.add_argument("--seed", type=int, default=0)
+    cv.add_argument("--json", action="store_true")
+    cv.set_defaults(func=run_curve)
+
 
 def _split(text: str, what: str) -> list[str]:
     items = [t.strip() for t in str(text).split(",") if t.strip()]
@@ -312,4 +325,36 @@ def run_show(args) -> int:
         print(f"wrote {args.out}")
     else:
         sys.stdout.write(text)
+    return 0
+
+
+def run_curve(args) -> int:
+    from tqdm import tqdm
+
+    from bodyatlas.sizing.curve import MAX_SIZES, coverage_curve
+    from bodyatlas.sizing.io import read_population
+    from bodyatlas.units import MM_PER_UNIT, check_unit
+
+    dims = _split(args.dims, "--dims")
+    widths = _floats(args.width, "--width")
+    if len(widths) != len(dims):
+        raise CommandError(f"give one --width per dim: {len(dims)} dims, {len(widths)} widths", 2)
+    if not 1 <= args.max_sizes <= MAX_SIZES:
+        raise CommandError(f"--max-sizes must be between 1 and {MAX_SIZES}", 2)
+    f = MM_PER_UNIT[check_unit(args.unit)]
+    pop = read_population(args.population, gender=args.gender)
+    X = pop.matrix(dims)
+    bar = tqdm(total=args.max_sizes, unit="size", leave=False, disable=args.json)
+    rows = coverage_curve(X, [w * f for w in widths], sizes=range(1, args.max_sizes + 1), holdout=args.holdout,
+                          seed=args.seed, bound_up_to=args.bound_up_to,
+                          progress=lambda frac, msg: (bar.update(1), bar.set_description(msg)))
+    bar.close()
+    lines = [f"{len(X)} people, dims {', '.join(dims)}; fit on the {100 * args.holdout:.0f} % held out:"]
+    for r in rows:
+        gap = "" if r["gap_points"] is None else f", within {r['gap_points']:.2f} points of the best chart"
+        lines.append(f"  {r['n_sizes']:2d} sizes: {100 * r['fit']:5.1f} % ({100 * r['interval'][0]:.1f}-"
+                     f"{100 * r['interval'][1]:.1f}), +{100 * r['gain']:.1f}{gap}")
+    for row in rows:
+        row.pop("lower_mm", None)
+    emit({"n": len(X), "dims": dims, "curve": rows}, args.json, "\n".join(lines))
     return 0
