@@ -15,9 +15,9 @@ from celery import chain, chord, group
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from bodyatlas.errors import Conflict
+from bodyatlas.errors import Conflict, Unavailable
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, new_id, utcnow
-from bodyatlas.store.repositories import JobRepository
+from bodyatlas.store.repositories import BodyRepository, JobRepository
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.context import store
 
@@ -137,7 +137,8 @@ def queue_pipelines(items: list[tuple[str, str, str]], analysis: tuple[str, str]
 
 
 def queue_chart_optimisation(job_id: str, request: dict) -> None:
-    celery_app.signature(OPTIMIZE_CHART_TASK, args=[job_id, request]).apply_async(task_id=job_id)
+    _publish_or_fail(job_id, lambda: celery_app.signature(OPTIMIZE_CHART_TASK, args=[job_id, request])
+                     .apply_async(task_id=job_id))
 
 
 def requeue_body_chain(body_id: str, job_id: str, source: str, stage: str) -> None:
@@ -150,7 +151,22 @@ def requeue_analysis(analysis_id: str, job_id: str) -> None:
 
 
 def queue_demo_generation(job_id: str, body_id: str, seed: int) -> None:
-    celery_app.signature(DEMO_BODY_TASK, args=[job_id, body_id, seed]).apply_async(task_id=job_id)
+    _publish_or_fail(job_id, lambda: celery_app.signature(DEMO_BODY_TASK, args=[job_id, body_id, seed])
+                     .apply_async(task_id=job_id), body_id=body_id)
+
+
+def _publish_or_fail(job_id: str, publish, body_id: str | None = None) -> None:
+    """Publish one task; a broker that is down ends its (committed) job FAILURE and answers 503: no job waits forever."""
+    try:
+        publish()
+    except Exception as exc:  # noqa: BLE001 - kombu raises many kinds when the broker is down
+        message = "the task queue was unreachable: nothing was queued; send the request again"
+        with store() as s:
+            JobRepository(s).update(job_id, state="FAILURE", error=message)
+            if body_id is not None:
+                BodyRepository(s).update(body_id, state="FAILURE", error=message)
+        raise Unavailable(f"the task queue is unreachable ({type(exc).__name__}): nothing was queued; "
+                          "try again") from None
 
 
 def mark_published(job_ids: list[str]) -> None:

@@ -48,7 +48,8 @@ def test_a_task_over_the_memory_cap_fails_and_its_process_takes_the_next_task(ca
     for _ in range(2):
         job = _synthesise_a_row(svc)
         assert job["state"] == "FAILURE", job
-        assert "internal error" in job["error"] and "died" not in job["error"], job["error"]  # not a dead worker
+        # a sentence naming the cap, not a dead worker
+        assert "more than the 700 MB a task may use" in job["error"] and "died" not in job["error"], job["error"]
         pools = _pool_pids(worker.pid)
         ended.append(pools)
         assert worker.poll() is None and len(pools) == 1

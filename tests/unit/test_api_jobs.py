@@ -171,3 +171,43 @@ def test_bodies_stored_while_the_broker_is_down_are_published_by_the_reaper(env,
     assert sorted(out["requeued"]) == sorted(job_ids)
     assert sorted(published) == sorted((j, "synthesise") for j in job_ids)
     assert reaper.reap(env) == {"requeued": [], "ended": []}  # published once
+
+
+def test_a_demo_body_or_chart_optimisation_asked_while_the_broker_is_down_is_a_503_and_its_job_ends(env, monkeypatch):
+    """They have no outbox: their job must end FAILURE with the reason, and the answer is a 503 (not a 500)."""
+    from bodyatlas import jobs
+    from bodyatlas.api.app import create_app
+
+    class Unreachable:
+        def apply_async(self, *a, **kw):
+            raise ConnectionRefusedError(111, "Connection refused")
+
+    monkeypatch.setattr(jobs.celery_app, "signature", lambda *a, **kw: Unreachable())
+    app = create_app()
+
+    async def go():
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
+            r = await c.post("/api/v1/bodies/demo", json={"seed": 3})
+            assert r.status_code == 503 and "task queue is unreachable" in r.json()["detail"], r.text
+            bodies = (await c.get("/api/v1/bodies", params={"source": "demo"})).json()["items"]
+            assert [b["state"] for b in bodies] == ["FAILURE"]
+            listed = (await c.get("/api/v1/jobs")).json()["items"]
+            job = next(j for j in listed if j.get("body_id") == bodies[0]["id"])
+            assert job["state"] == "FAILURE" and "unreachable" in job["error"], job
+
+            ds = (await c.post("/api/v1/datasets", json={"name": "m", "kind": "measurements"})).json()["id"]
+            with store() as s:
+                for i in range(12):
+                    s.add(Body(dataset_id=ds, source="row", state="SUCCESS", gender="male",
+                               measurements={"chest_girth": 900.0 + 10 * i, "waist_girth": 800.0 + 9 * i}))
+                s.commit()
+            r = await c.post("/api/v1/size-charts/optimize", json={"dataset_id": ds, "dims": ["chest_girth", "waist_girth"],
+                                                                   "width": [4, 4], "unit": "in", "sizes": 2})
+            assert r.status_code == 503 and "task queue is unreachable" in r.json()["detail"], r.text
+            chart_jobs = [j for j in (await c.get("/api/v1/jobs")).json()["items"] if j["kind"] == "optimize_chart"]
+            assert [j["state"] for j in chart_jobs] == ["FAILURE"]
+
+    from bodyatlas.store.models import Body
+    from bodyatlas.worker.context import store
+
+    asyncio.run(go())

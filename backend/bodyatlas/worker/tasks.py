@@ -103,9 +103,22 @@ def public_error(stage: str, exc: BaseException, seconds: float | None = None) -
                 "(BODYATLAS_TASK_SOFT_TIME_LIMIT_S)")
     if isinstance(exc, ValueError):
         text = str(exc) or type(exc).__name__
+    elif _out_of_memory(exc):  # the per-task cap (RLIMIT_DATA): torch and numpy say so in their own words
+        text = (f"needed more than the {get_settings().task_max_memory_mb} MB a task may use "
+                "(BODYATLAS_TASK_MAX_MEMORY_MB)")
     else:
         text = f"internal error ({type(exc).__name__}); the worker's log has the details"
     return f"{stage}: {_ABS_PATH.sub(lambda m: m.group(1), text)}"[:2000]
+
+
+def _out_of_memory(exc: BaseException | None, depth: int = 0) -> bool:
+    if exc is None or depth > 5:
+        return False
+    text = str(exc).lower()
+    if isinstance(exc, MemoryError) or any(p in text for p in ("can't allocate memory", "unable to allocate",
+                                                               "cannot allocate memory")):
+        return True
+    return _out_of_memory(exc.__cause__ or exc.__context__, depth + 1)
 
 
 class DeliveriesExhausted(RuntimeError):

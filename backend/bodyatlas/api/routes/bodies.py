@@ -31,7 +31,7 @@ def list_bodies(dataset_id: str | None = None, state: str | None = None, source:
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 
-@router.post("/demo", response_model=QueuedBody, status_code=202, responses=errors(422, body=True))
+@router.post("/demo", response_model=QueuedBody, status_code=202, responses=errors(422, 503, body=True))
 def queue_demo_body(req: DemoBodyRequest | None = None, s: Session = Depends(db_session),
                     t: Tenant = Depends(tenant)):
     """Queue the generation of one plausible adult body with the body model."""

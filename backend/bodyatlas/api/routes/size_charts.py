@@ -83,7 +83,7 @@ def evaluate_chart(chart_id: str, req: EvaluateRequest, s: Session = Depends(db_
     return service.evaluate(s, chart_id, req, t)
 
 
-@router.post("/optimize", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, body=True))
+@router.post("/optimize", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, 503, body=True))
 def optimize_chart(req: OptimizeRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Queue the optimisation of K sizes with the given effective widths on a dataset; the job's result names
     the new chart."""
