@@ -31,7 +31,6 @@ from celery.exceptions import SoftTimeLimitExceeded
 from sqlalchemy import or_, select, update
 from sqlalchemy.exc import InterfaceError, OperationalError
 
-from bodyatlas.body.export import export_mesh
 from bodyatlas.body.model import random_phenotype, rest_vertices
 from bodyatlas.body.measurements import measure
 from bodyatlas.body.names import MEASUREMENTS
@@ -457,12 +456,11 @@ def generate_demo_body(self, job_id: str, body_id: str, seed: int) -> dict:
 
 
 def _generate_demo_body(job, job_id: str, body_id: str, seed: int) -> dict:
-    template = template()
     phenotype = random_phenotype(np.random.default_rng(seed))
     job.progress(0.4, "generating the body")
     vertices = rest_vertices(phenotype)
     job.progress(0.8, "storing the mesh")
-    key = blobs().put(export_mesh(vertices, template.faces, "ply"))
+    key = store_mesh(vertices)
     with store() as s:
         bodies_repo(s).update(body_id, mesh_key=key, state="SUCCESS", stage="done", params={"phenotype": phenotype},
                               gender="female" if phenotype["gender"] >= 0.5 else "male")  # Anny: 0 = male, 1 = female
