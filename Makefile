@@ -8,7 +8,7 @@ FRONT_SRC := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html 
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock lock-check
+.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock lock-check compose-test
 
 install: backend frontend warmup
 
@@ -69,3 +69,8 @@ lock:
 
 clean:
 	rm -rf frontend/dist var test-artifacts
+
+# The compose stack for real (needs a Docker engine): build the images, up, the pipeline through the API,
+# a worker killed mid-fit, down + up, worker=2 (ops/compose_test.sh says how to get an engine here).
+compose-test:
+	ops/compose_test.sh

@@ -23,7 +23,7 @@ services:
     image: bodyatlas:latest
     command: ["bodyatlas", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-worker"]
     environment: *bodyatlas-env
-    ports: ["8000:8000"]
+    ports: ["${BODYATLAS_PORT:-8000}:8000"]
     volumes: ["blobs:/data"]
     depends_on:
       redis: { condition: service_healthy }
