@@ -39,7 +39,7 @@ RUN --mount=type=secret,id=ca_bundle --mount=type=bind,source=ops/wheels,target=
     elif [ -n "$TORCH_INDEX_URL" ]; then pip install torch==2.13.0 --index-url "$TORCH_INDEX_URL"; \
     else pip install torch==2.13.0; fi \
  && mkdir -p backend/bodyatlas && touch backend/bodyatlas/__init__.py \
- && pip install -c /tmp/constraints.txt 'backend[worker,postgres]' && pip uninstall -y bodyatlas
+ && pip install -c /tmp/constraints.txt './backend[worker,postgres]' && pip uninstall -y bodyatlas
 # Anny's caches (about 3 minutes on a quiet machine, 1 GB) are built into the image, so workers
 # start fast: they need only the dependencies, so a code change keeps this layer. Built as the
 # runtime user because they live under its home (~/.cache/anny, ~/.cache/warp).
@@ -48,7 +48,8 @@ RUN python -c "import anny, torch; torch.no_grad().__enter__(); anny.Anny(local_
 USER root
 COPY --from=frontend /src/frontend/dist /app/frontend/dist
 COPY backend/bodyatlas backend/bodyatlas
-RUN pip install --no-deps -e 'backend[worker,postgres]'
+# No build isolation: the build backend (setuptools) is already installed, so a code change needs no index.
+RUN pip install --no-deps --no-build-isolation -e './backend[worker,postgres]'
 USER bodyatlas
 # The template arrays, from the warm Anny caches (seconds).
 RUN BODYATLAS_CACHE_DIR=/opt/bodyatlas-cache python -c "from bodyatlas.body.template import load_template; load_template()"
