@@ -198,18 +198,19 @@ def main(argv=None) -> int:
     p.add_argument("--rows", type=int, default=3, help="ANSUR rows per sex")
     p.add_argument("--scan", action="store_true", help="also a scan with its landmarks (make_scans.py)")
     p.add_argument("--timeout", type=float, default=1200)
+    p.add_argument("--min-attempts", type=int, default=1, help="wait-dataset: a job started this often (redelivered)")
     args = p.parse_args(argv)
     api = Api(args.url, args.key)
     if args.step == "pipeline":
         args.state.write_text(json.dumps(pipeline(api, args)))
     elif args.step == "slow-job":
         args.state.write_text(json.dumps(slow_job(api, args)))
-    elif args.step == "wait-running":  # a job of the dataset has started: the worker is mid-task
+    elif args.step == "wait-running":  # a job of the dataset has started (STARTED): the worker is mid-task
         deadline = time.time() + args.timeout
         while time.time() < deadline:
-            jobs = api.call("GET", f"/jobs?dataset_id={args.dataset}&state=RUNNING")["items"]
+            jobs = api.call("GET", f"/jobs?dataset_id={args.dataset}&state=STARTED")["items"]
             if jobs:
-                print(f"compose-test: job {jobs[0]['id']} RUNNING ({jobs[0].get('stage')})", flush=True)
+                print(f"compose-test: job {jobs[0]['id']} STARTED ({jobs[0].get('stage')})", flush=True)
                 return 0
             time.sleep(1)
         sys.exit(f"compose-test: no job of dataset {args.dataset} started in {args.timeout:.0f} s")
@@ -220,6 +221,8 @@ def main(argv=None) -> int:
         jobs = api.call("GET", f"/datasets/{args.dataset}/jobs?limit=100")["items"]
         attempts = max(j.get("attempts") or 0 for j in jobs)
         print(f"compose-test: dataset {args.dataset}: {ds['bodies']}, most attempts of a job {attempts}", flush=True)
+        if attempts < args.min_attempts:
+            sys.exit(f"compose-test: no job of dataset {args.dataset} was started {args.min_attempts} times")
     else:
         still_there(api, json.loads(args.state.read_text()))
     return 0

@@ -105,16 +105,16 @@ say "pipeline ${t_pipe} s (load $(load))"
 
 # ---- a worker killed mid-fit -----------------------------------------------------------------
 t0=$(t_now)
-"${DRIVE[@]}" slow-job --state "$STATE/kill.json" --rows 5
+"${DRIVE[@]}" slow-job --state "$STATE/kill.json" --rows 12
 ds=$("$PY" -c "import json; print(json.load(open('$STATE/kill.json'))['dataset'])")
 "${DRIVE[@]}" wait-running --dataset "$ds" --timeout 300
-sleep 5
+sleep 3
 cid=$("${DC[@]}" ps -q worker | head -1)
 docker kill "$cid" >/dev/null
 say "killed worker $(docker inspect -f '{{.Name}}' "$cid") mid-job"
 sleep 3
 [[ $(docker inspect -f '{{.State.Running}}' "$cid") == true ]] || docker start "$cid" >/dev/null
-"${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200
+"${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200 --min-attempts 2
 t_kill=$(( $(t_now) - t0 ))
 say "the killed worker's job was redelivered and finished: ${t_kill} s from upload"
 

@@ -301,7 +301,8 @@ def _run_work(task, stage, body_id, job_id, work, lo, hi, last, t_task: float) -
                                       f"{public_error(stage, exc).split(': ', 1)[1]}")
         return {"body_id": body_id, "stage": stage, "ok": False}
     except RetryLater as wait:
-        raise task.retry(countdown=wait.countdown, max_retries=None)
+        # max_retries=None would mean the task's default (3: 15 s of waiting); a claim ends within CLAIM_TIMEOUT.
+        raise task.retry(countdown=wait.countdown, max_retries=_waits_left(wait.countdown))
     except CoreMissing as exc:
         _fail(body_id, job_id, stage, str(exc))
         return {"body_id": body_id, "stage": stage, "ok": False}
@@ -323,6 +324,11 @@ def _run_work(task, stage, body_id, job_id, work, lo, hi, last, t_task: float) -
         else:
             JobRepository(s).update(job_id, progress=hi, message=f"{stage}: done")
     return {"body_id": body_id, "stage": stage, "ok": True, "seconds": round(seconds, 3)}
+
+
+def _waits_left(countdown: float) -> int:
+    """Waits of `countdown` s that outlast a batch claim (then the row claims itself), plus the error retries."""
+    return int(CLAIM_TIMEOUT.total_seconds() // max(countdown, 1.0)) + 1 + _max_retries()
 
 
 class RetryLater(Exception):
@@ -383,7 +389,10 @@ def synthesise_body(self, body_id: str, job_id: str) -> dict:
 
 
 def _claim(s, body: Body, claimer: str) -> list[Body] | None:
-    """Claim this body and up to `synth_batch - 1` other unsynthesised rows of its dataset."""
+    """Claim this body and up to `synth_batch - 1` other unsynthesised rows of its dataset.
+
+    Rows already claimed by `claimer` are taken again: a batch task redelivered after its worker died
+    (same task id) resumes its batch instead of leaving those rows to wait out CLAIM_TIMEOUT."""
     now = utcnow()
     stale = now - CLAIM_TIMEOUT
     mine = body.claimed_by == claimer
@@ -395,11 +404,11 @@ def _claim(s, body: Body, claimer: str) -> list[Body] | None:
         n = max(0, get_settings().synth_batch - 1)
         q = (select(Body.id).where(Body.dataset_id == body.dataset_id, Body.source == body.source,
                                    Body.mesh_key.is_(None), Body.state == "PENDING", Body.id != body.id,
-                                   or_(Body.claimed_by.is_(None), Body.claimed_at < stale))
+                                   or_(Body.claimed_by.is_(None), Body.claimed_by == claimer, Body.claimed_at < stale))
              .order_by(Body.created_at, Body.id).limit(n))
         for other_id in list(s.scalars(q)):
             r = s.execute(update(Body).where(Body.id == other_id, Body.mesh_key.is_(None),
-                                             or_(Body.claimed_by.is_(None), Body.claimed_at < stale))
+                                             or_(Body.claimed_by.is_(None), Body.claimed_by == claimer, Body.claimed_at < stale))
                           .values(claimed_by=claimer, claimed_at=now))
             if r.rowcount == 1:
                 claimed.append(s.get(Body, other_id))
