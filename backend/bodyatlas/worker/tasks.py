@@ -403,7 +403,9 @@ def _claim(s, body: Body, claimer: str) -> list[Body] | None:
     if body.dataset_id:
         n = max(0, get_settings().synth_batch - 1)
         q = (select(Body.id).where(Body.dataset_id == body.dataset_id, Body.source == body.source,
-                                   Body.mesh_key.is_(None), Body.state == "PENDING", Body.id != body.id,
+                                   Body.mesh_key.is_(None), Body.id != body.id,
+                                   # its own rows are RUNNING once their tasks wait for it
+                                   or_(Body.state == "PENDING", Body.claimed_by == claimer),
                                    or_(Body.claimed_by.is_(None), Body.claimed_by == claimer, Body.claimed_at < stale))
              .order_by(Body.created_at, Body.id).limit(n))
         for other_id in list(s.scalars(q)):
