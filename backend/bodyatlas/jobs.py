@@ -34,6 +34,7 @@ TASK_OF_STAGE = {
 }
 ANALYSIS_TASK = "bodyatlas.heavy.analysis"
 OPTIMIZE_CHART_TASK = "bodyatlas.light.optimize_chart"
+SIZE_CURVE_TASK = "bodyatlas.light.size_curve"
 DEMO_BODY_TASK = "bodyatlas.heavy.generate_demo_body"
 
 
@@ -97,9 +98,9 @@ def new_analysis_with_job(s: Session, ds: Dataset, params: dict) -> tuple[str, s
     return a.id, job.id
 
 
-def new_chart_job(s: Session, dataset_id: str) -> Job:
-    """The job of a chart optimisation (its one task's id is the job's; the chart's id will be too)."""
-    job = Job(kind="optimize_chart", dataset_id=dataset_id, state="PENDING", stage="queued")
+def new_chart_job(s: Session, dataset_id: str, kind: str = "optimize_chart") -> Job:
+    """The job of a chart optimisation or a size curve (its one task's id is the job's; an optimised chart's too)."""
+    job = Job(kind=kind, dataset_id=dataset_id, state="PENDING", stage="queued")
     s.add(job)
     s.flush()
     job.task_ids = [job.id]
@@ -108,6 +109,20 @@ def new_chart_job(s: Session, dataset_id: str) -> Job:
 
 def measured_population(s: Session, dataset_id: str, dims, gender: str | None = None):
     """(body ids, (n, len(dims)) mm matrix, genders) of a dataset's measured bodies: a chart's population."""
+    rows = _measured_bodies(s, dataset_id, dims, gender)
+    X = np.array([[float(b.measurements[d]) for d in dims] for b in rows])
+    return [b.id for b in rows], X, [b.gender for b in rows]
+
+
+def measured_values(s: Session, dataset_id: str, dims, gender: str | None = None):
+    """(body ids, {measurement: (n,) mm, NaN where a body lacks it}) over the bodies with all `dims`."""
+    rows = _measured_bodies(s, dataset_id, dims, gender)
+    names = sorted({m for b in rows for m in b.measurements})
+    values = {m: np.array([float(b.measurements.get(m, np.nan)) for b in rows]) for m in names}
+    return [b.id for b in rows], values
+
+
+def _measured_bodies(s: Session, dataset_id: str, dims, gender: str | None):
     q = select(Body).where(Body.dataset_id == dataset_id, Body.measurements.is_not(None),
                            Body.source.in_(("scan", "row", "demo"))).order_by(Body.created_at, Body.id)
     bodies = [b for b in s.scalars(q) if gender is None or b.gender == gender]
@@ -116,8 +131,7 @@ def measured_population(s: Session, dataset_id: str, dims, gender: str | None = 
         missing = "" if not bodies else f" with {', '.join(dims)}"
         raise Conflict(f"dataset {dataset_id} has no measured bodies{missing} yet"
                        + (f" (gender {gender})" if gender else ""))
-    X = np.array([[float(b.measurements[d]) for d in dims] for b in rows])
-    return [b.id for b in rows], X, [b.gender for b in rows]
+    return rows
 
 
 # ------------------------------------------------------------------------------ queueing
@@ -138,6 +152,10 @@ def queue_pipelines(items: list[tuple[str, str, str]], analysis: tuple[str, str]
 
 def queue_chart_optimisation(job_id: str, request: dict) -> None:
     celery_app.signature(OPTIMIZE_CHART_TASK, args=[job_id, request]).apply_async(task_id=job_id)
+
+
+def queue_size_curve(job_id: str, request: dict) -> None:
+    celery_app.signature(SIZE_CURVE_TASK, args=[job_id, request]).apply_async(task_id=job_id)
 
 
 def requeue_body_chain(body_id: str, job_id: str, source: str, stage: str) -> None:

@@ -24,10 +24,13 @@ BODIES = {
     ("POST", "/api/v1/size-charts/{chart_id}/evaluate"): {"json": {"dataset_id": "0" * 32}},
     ("POST", "/api/v1/size-charts/optimize"): {"json": {"dataset_id": "0" * 32, "dims": ["chest_girth"],
                                                         "width": [40]}},
+    ("POST", "/api/v1/size-charts/curve"): {"json": {"dataset_id": "0" * 32, "dims": ["chest_girth"], "width": [4]}},
+    ("GET", "/api/v1/size-charts/{chart_id}/grading"): {"params": {"dataset_id": "0" * 32}},
     ("POST", "/api/v1/size-charts/{chart_id}/recommend"): {"json": {"measurements": {"chest_girth": 32},
                                                                     "unit": "in"}},
 }
-LOOKS_UP_AN_ID_IN_ITS_BODY = {("POST", "/api/v1/size-charts/optimize")}  # dataset_id
+LOOKS_UP_AN_ID_IN_ITS_BODY = {("POST", "/api/v1/size-charts/optimize"),  # dataset_id
+                              ("POST", "/api/v1/size-charts/curve")}
 READS_BLOBS = ("/mesh.", "/spectrum", "/inertia", "/measurement-loops")
 
 

@@ -30,7 +30,7 @@ class ErrorOut(BaseModel):
 class JobOut(BaseModel):
     model_config = ConfigDict(from_attributes=True)
     id: str
-    kind: str = Field(description="body_pipeline | analysis | optimize_chart | enrich | generate_demo_body")
+    kind: str = Field(description="body_pipeline | analysis | optimize_chart | size_curve | enrich | generate_demo_body")
     state: str = Field(description="PENDING | STARTED | SUCCESS | FAILURE | REVOKED")
     progress: float = Field(ge=0, le=1)
     stage: str | None = Field(default=None, description="current stage: fit | synthesise | measure | spectrum | ...")
@@ -364,6 +364,16 @@ class OptimizeRequest(BaseModel):
     unit: Unit = "in"
     sizes: int = Field(default=6, ge=1, le=40)
     name: str | None = None
+    gender: Literal["male", "female"] | None = None
+
+
+class CurveRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    dataset_id: str
+    dims: list[str] = Field(min_length=1, max_length=4)
+    width: list[float] = Field(min_length=1, max_length=4, description="effective interval width per dim, in `unit`")
+    unit: Unit = "in"
+    max_sizes: int = Field(default=10, ge=1, le=20, description="the curve runs K = 1 .. max_sizes")
     gender: Literal["male", "female"] | None = None
 
 

@@ -42,10 +42,12 @@ from bodyatlas.jobs import STAGES, measured_population
 from bodyatlas.population import enrich
 from bodyatlas.population.enrichment import KEY_MEASUREMENTS
 from bodyatlas.settings import get_settings
+from bodyatlas.sizing.curve import coverage_curve
 from bodyatlas.sizing.optimize import optimize_chart as optimise
 from bodyatlas.spectrum import PopulationSolver, spectrum
 from bodyatlas.store.models import Analysis, Body, Dataset, Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository, erase_unreferenced
+from bodyatlas.units import MM_PER_UNIT
 from bodyatlas.worker import analysis as analysis_mod
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.meshcheck import check_scan_file
@@ -532,6 +534,58 @@ def optimize_chart(self, job_id: str, request: dict) -> dict:
     except DeliveriesExhausted as exc:
         job.update(state="FAILURE", error=str(exc))
         return {"job_id": job_id, "ok": False}
+
+
+@celery_app.task(name="bodyatlas.light.size_curve", max_retries=_max_retries(), **_RETRY)
+def size_curve(self, job_id: str, request: dict) -> dict:
+    """The coverage-sizes curve K = 1 .. max_sizes on a dataset; its rows go in the job's result."""
+    job = JobReporter(job_id)
+    with store() as s:
+        j = s.get(Job, job_id)
+        if j is None or j.state in ("REVOKED", "SUCCESS"):
+            return {"job_id": job_id, "skipped": True}
+    try:
+        with in_flight(job_id, "curve"):
+            return _size_curve(self, job, job_id, request)
+    except DeliveriesExhausted as exc:
+        job.update(state="FAILURE", error=str(exc))
+        return {"job_id": job_id, "ok": False}
+
+
+CURVE_HOLDOUT = 0.3
+
+
+def _size_curve(task, job, job_id: str, request: dict) -> dict:
+    job.update(state="STARTED", stage="curve", progress=0.05, message="loading the population",
+               attempts=(task.request.retries or 0) + 1)
+    try:
+        with store() as s:
+            ids, X, _genders = measured_population(s, request["dataset_id"], request["dims"], request.get("gender"))
+        f = MM_PER_UNIT[request["unit"]]
+        k_max = int(request["max_sizes"])
+        job.progress(0.1, f"1 to {k_max} sizes over {len(ids)} people")
+        t0 = time.perf_counter()
+        # the certified bound is minutes of MILP per K: it belongs in reports (`bodyatlas chart curve --bound-up-to`)
+        rows = coverage_curve(X, [w * f for w in request["width"]], sizes=range(1, k_max + 1),
+                              holdout=CURVE_HOLDOUT, bound_up_to=0,
+                              progress=lambda frac, msg: job.progress(0.1 + 0.85 * frac, msg))
+        seconds = time.perf_counter() - t0
+        result = {"dims": request["dims"], "width": request["width"], "unit": request["unit"],
+                  "gender": request.get("gender"), "n": len(ids), "holdout": CURVE_HOLDOUT, "rows": rows}
+        with store() as s:
+            JobRepository(s).add_timing(job_id, "curve", seconds)
+            JobRepository(s).update(job_id, state="SUCCESS", progress=1.0, stage="done", message="done",
+                                    result=jsonable(result))
+        return {"job_id": job_id, "ok": True}
+    except TRANSIENT as exc:
+        if task.request.retries < task.max_retries:
+            raise task.retry(exc=exc, countdown=5)
+        log.exception("size curve %s failed", job_id)
+        job.update(state="FAILURE", error=public_error("curve", exc))
+    except Exception as exc:
+        log.exception("size curve %s failed", job_id)
+        job.update(state="FAILURE", error=public_error("curve", exc))
+    return {"job_id": job_id, "ok": False}
 
 
 def _optimize(task, job, job_id: str, request: dict) -> dict:

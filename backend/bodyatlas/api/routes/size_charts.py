@@ -8,7 +8,7 @@ from starlette.concurrency import run_in_threadpool
 from bodyatlas.api.auth import read_only, tenant
 from bodyatlas.api.deps import PageParams, db_session, page_params, session_maker
 from bodyatlas.api.routes import errors
-from bodyatlas.api.schemas import (EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
+from bodyatlas.api.schemas import (CurveRequest, EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
                                    SizeChartIn, SizeChartOut, Unit)
 from bodyatlas.api.services import charts as service
 from bodyatlas.store.repositories import Tenant
@@ -88,6 +88,20 @@ def optimize_chart(req: OptimizeRequest, s: Session = Depends(db_session), t: Te
     """Queue the optimisation of K sizes with the given effective widths on a dataset; the job's result names
     the new chart."""
     return service.queue_optimize(s, req, t)
+
+
+@router.post("/curve", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, body=True))
+def size_curve(req: CurveRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    """Queue the coverage-sizes curve: for K = 1 .. max_sizes, the held-out fit (with a 95 % interval) of the
+    best K sizes placed on 70 % of the dataset's people; the job's result holds one row per K."""
+    return service.queue_curve(s, req, t)
+
+
+@router.get("/{chart_id}/grading", responses=errors(404, 409, 422))
+def grading(chart_id: str, dataset_id: str, s: Session = Depends(db_session), t: Tenant = Depends(tenant)) -> dict:
+    """The chart's grading table on a dataset's measured bodies: per size, the people and each measurement's
+    mean, SD and grade (the step from the size below), in mm."""
+    return service.grading(s, chart_id, dataset_id, t)
 
 
 @router.post("/{chart_id}/recommend", response_class=JSONResponse,

@@ -13,12 +13,13 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.schemas import EvaluateRequest, OptimizeRequest, RecommendRequest, SizeChartOut
+from bodyatlas.api.schemas import CurveRequest, EvaluateRequest, OptimizeRequest, RecommendRequest, SizeChartOut
 from bodyatlas.api.services import Conflict, NotFound
 from bodyatlas.api.services.datasets import get_dataset
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
-from bodyatlas.jobs import measured_population, new_chart_job, queue_chart_optimisation
+from bodyatlas.jobs import measured_population, measured_values, new_chart_job, queue_chart_optimisation, queue_size_curve
 from bodyatlas.sizing.evaluate import evaluate_chart
+from bodyatlas.sizing.grading import grading_table
 from bodyatlas.sizing.io import BUILTIN_CHARTS, builtin_chart, chart_from_csv, chart_from_dict, chart_to_csv
 from bodyatlas.sizing.recommend import recommend as recommend_size
 from bodyatlas.store.models import Job, SizeChartRow, utcnow
@@ -148,9 +149,7 @@ def evaluate(s: Session, chart_id: str, req: EvaluateRequest, tenant: Tenant) ->
     return out
 
 
-def queue_optimize(s: Session, req: OptimizeRequest, tenant: Tenant) -> Job:
-    """The job (and the chart it stores) is the dataset's owner's."""
-    get_dataset(s, req.dataset_id, tenant)
+def _check_dims_widths(req) -> None:
     unknown = [d for d in req.dims if d not in CANONICAL_MEASUREMENTS]
     if unknown:
         raise ValueError(f"unknown dim {unknown[0]!r}: use {', '.join(CANONICAL_MEASUREMENTS)}")
@@ -158,11 +157,46 @@ def queue_optimize(s: Session, req: OptimizeRequest, tenant: Tenant) -> Job:
         raise ValueError(f"give one width per dim: {len(req.dims)} dims, {len(req.width)} widths")
     if not all(np.isfinite(w) and w > 0 for w in req.width):  # NaN passes a `<= 0` test
         raise ValueError("every effective width must be a positive, finite number")
+    if len(set(req.dims)) != len(req.dims):
+        raise ValueError("give each dim once")
+
+
+def queue_optimize(s: Session, req: OptimizeRequest, tenant: Tenant) -> Job:
+    """The job (and the chart it stores) is the dataset's owner's."""
+    get_dataset(s, req.dataset_id, tenant)
+    _check_dims_widths(req)
     measured_population(s, req.dataset_id, req.dims, req.gender)  # 409 now rather than a failed job later
     job = new_chart_job(s, req.dataset_id)
     s.commit()
     queue_chart_optimisation(job.id, req.model_dump())
     return job
+
+
+CURVE_MIN_PEOPLE = 10
+
+
+def queue_curve(s: Session, req: CurveRequest, tenant: Tenant) -> Job:
+    """Queue the coverage-sizes curve K = 1 .. max_sizes on a dataset (the job's result holds its rows)."""
+    get_dataset(s, req.dataset_id, tenant)
+    _check_dims_widths(req)
+    ids, _, _ = measured_population(s, req.dataset_id, req.dims, req.gender)  # 409 now, not a failed job later
+    if len(ids) < CURVE_MIN_PEOPLE:
+        raise Conflict(f"the curve needs at least {CURVE_MIN_PEOPLE} measured people with {', '.join(req.dims)}; "
+                       f"dataset {req.dataset_id} has {len(ids)}")
+    job = new_chart_job(s, req.dataset_id, kind="size_curve")
+    s.commit()
+    queue_size_curve(job.id, req.model_dump())
+    return job
+
+
+def grading(s: Session, chart_id: str, dataset_id: str, tenant: Tenant) -> dict:
+    """The chart's grading table over the dataset's measured bodies: every measurement they all have, in mm."""
+    get_dataset(s, dataset_id, tenant)
+    chart, _ = load_chart(s, chart_id, tenant)
+    ids, values = measured_values(s, dataset_id, chart.dims)
+    out = grading_table(chart, values)
+    out.update(chart_id=chart_id, dataset_id=dataset_id, n_bodies=len(ids))
+    return out
 
 
 def recommend(s_factory, chart_id: str, req: RecommendRequest, tenant: Tenant) -> dict:
