@@ -178,6 +178,29 @@ export interface ChartEvaluation {
   [k: string]: unknown;
 }
 
+/** One row of the coverage-sizes curve: K sizes placed on the training people, fit counted on the held-out ones. */
+export interface CurveRow {
+  n_sizes: number;
+  train_fit: number;
+  fit: number;
+  interval: [number, number];
+  gain: number;
+  upper_bound: number | null;
+  gap_points: number | null;
+  lower_mm: number[][];
+}
+
+export interface CurveResult { dims: string[]; width: number[]; unit: string; n: number; holdout: number; rows: CurveRow[] }
+
+/** A chart's grading table on a dataset (mm): people per size, and each measurement's mean, SD and grade per size. */
+export interface GradingTable {
+  sizes: string[];
+  n: Record<string, number>;
+  unit: "mm";
+  n_bodies: number;
+  measurements: Record<string, { mean: (number | null)[]; sd: (number | null)[]; grade: (number | null)[] }>;
+}
+
 export interface Recommendation {
   chart: string;
   fits: boolean;
@@ -362,6 +385,15 @@ export const api = {
     if (result.result?.chart) return normaliseChart(result.result as Record<string, unknown>);
     throw new Error("the optimiser finished without naming its chart");
   },
+  /** Queue the coverage-sizes curve; resolves with its rows once the job is done. */
+  sizeCurve: async (req: { dataset_id: string; dims: string[]; width: number[]; unit: string; max_sizes: number; gender?: string },
+    onProgress: (j: Job) => void = () => {}): Promise<CurveResult> => {
+    const queued = await postJSON<Job>("/size-charts/curve", req);
+    const job = await waitForJob(queued.id, onProgress);
+    if (job.state !== "SUCCESS") throw new Error(job.error ?? `the curve ended ${job.state}`);
+    return (job as unknown as { result: CurveResult }).result;
+  },
+  grading: (id: string, datasetId: string) => getJSON<GradingTable>(`/size-charts/${id}/grading${qs({ dataset_id: datasetId })}`),
   recommend: (id: string, measurements: Record<string, number>, unit: string) =>
     postJSON<Recommendation>(`/size-charts/${id}/recommend`, { measurements, unit }),
 };

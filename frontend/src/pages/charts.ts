@@ -1,8 +1,10 @@
 // Size charts: two charts side by side, each as a table with its evaluation on a dataset
 // (fit %, people per size, the chest–waist scatter with the size boxes); import a chart
-// file, optimise a new chart from a dataset, export CSV and JSON.
+// file, optimise a new chart from a dataset, export CSV and JSON; below, how many sizes the dataset
+// needs (the coverage-sizes curve) and chart 1's grading table.
 import { api, NotAvailableError, type Body, type SizeChart } from "../api";
 import { ChartPanel } from "../components/chart-panel";
+import { SizeCurvePanel } from "../components/size-curve";
 import { datasetPicker } from "../components/dataset-picker";
 import { parseChartJson } from "../sizing";
 import { errorBox, h, notAvailable } from "../ui";
@@ -18,7 +20,8 @@ export const chartsPage: Page = {
     const cols = h("div", { class: "chart-columns" },
       ...panels.map((p, i) => h("section", { class: "chart-column" }, h("label", { class: "field" }, `Chart ${i + 1} `, selects[i]), p.el)));
     const panel = h("section", { class: "panel" }, h("h2", {}, "Size charts"));
-    root.append(panel, cols);
+    const curve = new SizeCurvePanel();  // "How many sizes?", prefilled from chart 1
+    root.append(panel, cols, curve.el);
 
     let charts: SizeChart[] = [];
     const local: SizeChart[] = [];
@@ -39,11 +42,16 @@ export const chartsPage: Page = {
     });
     async function show(i: number): Promise<void> {
       const k = selects[i].value;
-      if (k === "") { panels[i].el.querySelector(".chart-body")!.replaceChildren(h("p", { class: "muted" }, "Pick a chart.")); return; }
+      if (k === "") {
+        panels[i].el.querySelector(".chart-body")!.replaceChildren(h("p", { class: "muted" }, "Pick a chart."));
+        if (i === 0) await curve.setChart(null, datasetId, false);
+        return;
+      }
       let c = all()[Number(k)];
       if (serverCharts && c.id && !c.sizes) c = await api.getChart(String(c.id));
       const isLocal = Number(k) >= charts.length;
-      await panels[i].show(c, isLocal ? null : datasetId, bodies, !isLocal);
+      await Promise.all([panels[i].show(c, isLocal ? null : datasetId, bodies, !isLocal),
+        i === 0 ? curve.setChart(c, datasetId, !isLocal) : null]);
     }
     const showAll = async () => { await Promise.all([0, 1].map(show)); };
     selects.forEach((s, i) => s.addEventListener("change", () => show(i)));
