@@ -163,3 +163,23 @@ def test_moving_an_enrichment_slider_changes_that_measurement_as_asked(server, t
     row = r["rows"][dim.replace("_", " ")]  # body, enriched, delta in cm as the page shows them
     assert float(row[1]) == pytest.approx(after["measurements"][dim] / 10, abs=0.051), row
     assert any(o.endswith(" cm") and float(o.split()[0]) == delta / 10 for o in r["shownOutput"]), r["shownOutput"]
+
+
+def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twelve):
+    """Through the browser: the curve job runs on 12 people with chart 1's dims and widths, the bar shows its
+    progress, the plot has one point per size at the job's own held-out fits, and the fit rises with K."""
+    r = json.loads(run_node("curve.mjs", server, str(ARTIFACTS), twelve["dataset_id"], "5"))
+    assert r["consoleErrors"] == [] and r["error"] is None, r
+    assert r["prefilled"]["dims"] == "chest_girth, waist_girth" and r["prefilled"]["unit"] == "in", r["prefilled"]
+    jobs = api(server, "GET", f"/datasets/{twelve['dataset_id']}/jobs?limit=50")["items"]
+    job = next(j for j in jobs if j["kind"] == "size_curve")
+    assert job["state"] == "SUCCESS" and job["result"]["n"] >= 11
+    rows = job["result"]["rows"]
+    assert [p["k"] for p in r["points"]] == [1, 2, 3, 4, 5] == [row["n_sizes"] for row in rows]
+    assert [p["fit"] for p in r["points"]] == pytest.approx([row["fit"] for row in rows])
+    assert r["points"][-1]["fit"] > r["points"][0]["fit"]  # more sizes fit more of the held-out people
+    assert r["points"][-1]["cy"] < r["points"][0]["cy"]  # and the line is drawn rising
+    assert r["band"] and len(r["table"]) == 5
+    assert r["table"][0][1] == f"{100 * rows[0]['fit']:.1f}"
+    assert 100 in r["progressSeen"], r["progressSeen"]  # the bar followed the job to its end
+    assert r["grading"][0] == "measurement (in)" and len(r["grading"]) == 1 + 6  # brand-a's 6 sizes
