@@ -113,3 +113,19 @@ def test_the_grading_table_counts_each_size_and_grades_every_measurement(client)
     assert client.get(f"/api/v1/size-charts/{cid}/grading", params={"dataset_id": "0" * 32}).status_code == 404
     assert client.get("/api/v1/size-charts/nope/grading", params={"dataset_id": ds}).status_code == 404
     assert client.get(f"/api/v1/size-charts/{cid}/grading").status_code == 422
+
+
+def test_a_curve_the_broker_cannot_take_is_a_503_and_its_job_ends(app_with, monkeypatch):
+    from bodyatlas.worker.app import celery_app
+
+    c = _client(app_with())
+    # the real Celery app, pointed at a port nothing listens on, with no retries
+    monkeypatch.setitem(celery_app.conf, "broker_url", "redis://127.0.0.1:1/0")
+    monkeypatch.setitem(celery_app.conf, "task_publish_retry", False)
+    monkeypatch.setattr(celery_app, "_pool", None)
+    monkeypatch.setattr(celery_app.amqp, "_producer_pool", None)
+    ds = _dataset_with_bodies(c, _population(12))
+    r = c.post("/api/v1/size-charts/curve", json={"dataset_id": ds, "dims": DIMS, "width": [4, 4]})
+    assert r.status_code == 503 and "task queue" in r.json()["detail"], r.text
+    jobs = c.get(f"/api/v1/datasets/{ds}/jobs").json()["items"]
+    assert [(j["kind"], j["state"]) for j in jobs] == [("size_curve", "FAILURE")]

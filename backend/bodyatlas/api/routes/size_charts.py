@@ -90,7 +90,7 @@ def optimize_chart(req: OptimizeRequest, s: Session = Depends(db_session), t: Te
     return service.queue_optimize(s, req, t)
 
 
-@router.post("/curve", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, body=True))
+@router.post("/curve", response_model=JobOut, status_code=202, responses=errors(404, 409, 422, 503, body=True))
 def size_curve(req: CurveRequest, s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """Queue the coverage-sizes curve: for K = 1 .. max_sizes, the held-out fit (with a 95 % interval) of the
     best K sizes placed on 70 % of the dataset's people; the job's result holds one row per K."""

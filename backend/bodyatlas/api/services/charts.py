@@ -6,6 +6,7 @@ version, so a recommendation costs a few array operations and no queue.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
@@ -14,7 +15,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import CurveRequest, EvaluateRequest, OptimizeRequest, RecommendRequest, SizeChartOut
-from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services import Conflict, NotFound, Unavailable
 from bodyatlas.api.services.datasets import get_dataset
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
 from bodyatlas.jobs import measured_population, measured_values, new_chart_job, queue_chart_optimisation, queue_size_curve
@@ -25,6 +26,8 @@ from bodyatlas.sizing.recommend import recommend as recommend_size
 from bodyatlas.store.models import Job, SizeChartRow, utcnow
 from bodyatlas.store.repositories import SizeChartRepository, Tenant
 from bodyatlas.units import MM_PER_UNIT
+
+log = logging.getLogger("bodyatlas.api")
 
 _CACHE_SECONDS = 2.0  # another process's edit of a chart is seen within this
 _cache: dict[str, tuple[float, int, object]] = {}
@@ -185,7 +188,13 @@ def queue_curve(s: Session, req: CurveRequest, tenant: Tenant) -> Job:
                        f"dataset {req.dataset_id} has {len(ids)}")
     job = new_chart_job(s, req.dataset_id, kind="size_curve")
     s.commit()
-    queue_size_curve(job.id, req.model_dump())
+    try:
+        queue_size_curve(job.id, req.model_dump())
+    except Exception as exc:  # noqa: BLE001 - kombu raises many kinds when the broker is down
+        log.error("the task queue is unreachable: %s", exc)
+        job.state, job.error, job.finished_at = "FAILURE", "the task queue was unreachable: run the curve again", utcnow()
+        s.commit()  # the job ends here: nothing would ever run it
+        raise Unavailable("the task queue is unreachable: run the curve again once it is back") from None
     return job
 
 
