@@ -183,3 +183,22 @@ def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twel
     assert r["table"][0][1] == f"{100 * rows[0]['fit']:.1f}"
     assert 100 in r["progressSeen"], r["progressSeen"]  # the bar followed the job to its end
     assert r["grading"][0] == "measurement (in)" and len(r["grading"]) == 1 + 6  # brand-a's 6 sizes
+
+
+def test_optimising_a_chart_and_exporting_its_csv_gives_the_table_on_screen(server, twelve):
+    """Through the browser: optimise 3 chest × waist sizes, download the new chart's CSV from the page, parse
+    it, and find every Min and Max the page's table shows (2 decimals)."""
+    import csv as csv_mod
+    import io
+
+    r = json.loads(run_node("chart-export.mjs", server, str(ARTIFACTS), twelve["dataset_id"]))
+    assert r["consoleErrors"] == [] and "New chart" in r["status"], r["status"]
+    assert r["filename"].endswith(".csv")
+    rows = [row for row in csv_mod.reader(io.StringIO(r["csv"])) if row and not row[0].startswith("#")]
+    header, body = rows[0], {row[0]: row[1:] for row in rows[1:]}
+    sizes = header[1:-1]
+    assert sizes == r["shown"]["heads"][2:-1] and len(sizes) == 3
+    for d in ("chest_girth", "waist_girth"):
+        for which, key in (("Min", f"{d} (min)"), ("Max", f"{d} (max)")):
+            shown = r["shown"]["rows"][f"{d.removesuffix('_girth')} {which}"]
+            assert [shown[s] for s in sizes] == [f"{float(v):.2f}" for v in body[key][:-1]], (d, which, shown, body[key])
