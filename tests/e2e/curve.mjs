@@ -1,9 +1,10 @@
 // Size charts page, "How many sizes?": run the coverage-sizes curve on a dataset through the browser and
 // read back the plot's points, the progress the bar showed, the table and chart 1's grading table.
-// Usage: node tests/e2e/curve.mjs BASE_URL ARTIFACT_DIR DATASET_ID MAX_SIZES   (prints one JSON line)
+// Usage: node tests/e2e/curve.mjs BASE_URL ARTIFACT_DIR DATASET_ID MAX_SIZES DIMS WIDTHS   (prints one JSON line)
+// DIMS, WIDTHS: what the user types over the prefilled ones ("chest_girth, waist_girth", "4, 4").
 import { launch, watchConsole } from "./browser.mjs";
 
-const [base, artifacts, datasetId, maxSizes] = process.argv.slice(2);
+const [base, artifacts, datasetId, maxSizes, dims, widths] = process.argv.slice(2);
 const browser = await launch();
 const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
 const errors = watchConsole(page);
@@ -14,6 +15,8 @@ await page.waitForFunction(() => document.querySelector("[data-testid=grading-ta
 const prefilled = await page.evaluate(() => ({ dims: document.querySelector("#curve-dims").value,
   widths: document.querySelector("#curve-widths").value, unit: document.querySelector("#curve-unit").value }));
 await page.fill("#curve-max", maxSizes);
+await page.fill("#curve-dims", dims);
+await page.fill("#curve-widths", widths);
 await page.click("#curve-run");
 const seen = new Set();
 const deadline = Date.now() + 150000;

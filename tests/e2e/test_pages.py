@@ -168,12 +168,13 @@ def test_moving_an_enrichment_slider_changes_that_measurement_as_asked(server, t
 def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twelve):
     """Through the browser: the curve job runs on 12 people with chart 1's dims and widths, the bar shows its
     progress, the plot has one point per size at the job's own held-out fits, and the fit rises with K."""
-    r = json.loads(run_node("curve.mjs", server, str(ARTIFACTS), twelve["dataset_id"], "5"))
+    r = json.loads(run_node("curve.mjs", server, str(ARTIFACTS), twelve["dataset_id"], "5", "chest_girth, waist_girth", "4, 4"))
     assert r["consoleErrors"] == [] and r["error"] is None, r
-    assert r["prefilled"]["dims"] == "chest_girth, waist_girth" and r["prefilled"]["unit"] == "in", r["prefilled"]
+    brand_a = api(server, "GET", "/size-charts/brand-a")  # chart 1: its dims and unit prefill the panel
+    assert r["prefilled"]["dims"] == ", ".join(brand_a["dims"][:4]) and r["prefilled"]["unit"] == brand_a["unit"]
     jobs = api(server, "GET", f"/datasets/{twelve['dataset_id']}/jobs?limit=50")["items"]
     job = next(j for j in jobs if j["kind"] == "size_curve")
-    assert job["state"] == "SUCCESS" and job["result"]["n"] >= 11
+    assert job["state"] == "SUCCESS" and job["result"]["n"] >= 11 and job["result"]["width"] == [4, 4], job
     rows = job["result"]["rows"]
     assert [p["k"] for p in r["points"]] == [1, 2, 3, 4, 5] == [row["n_sizes"] for row in rows]
     assert [p["fit"] for p in r["points"]] == pytest.approx([row["fit"] for row in rows])
