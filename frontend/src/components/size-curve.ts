@@ -103,7 +103,7 @@ export class SizeCurvePanel {
       return;
     }
     this.grading.replaceChildren(h("p", { class: "muted" }, "grading…"));
-    try { this.grading.replaceChildren(gradingTable(await api.grading(String(chart.id), datasetId), chart.unit)); }
+    try { this.grading.replaceChildren(h("div", { class: "table-scroll" }, gradingTable(await api.grading(String(chart.id), datasetId), chart.unit))); }
     catch (e) { this.grading.replaceChildren(errorBox(e)); }
   }
 

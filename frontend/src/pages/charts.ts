@@ -21,7 +21,7 @@ export const chartsPage: Page = {
       ...panels.map((p, i) => h("section", { class: "chart-column" }, h("label", { class: "field" }, `Chart ${i + 1} `, selects[i]), p.el)));
     const panel = h("section", { class: "panel" }, h("h2", {}, "Size charts"));
     const curve = new SizeCurvePanel();  // "How many sizes?", prefilled from chart 1
-    root.append(panel, cols, curve.el);
+    root.append(panel, h("div", { class: "chart-main" }, cols, curve.el));  // the curve scrolls with the charts
 
     let charts: SizeChart[] = [];
     const local: SizeChart[] = [];
