@@ -163,3 +163,43 @@ def test_moving_an_enrichment_slider_changes_that_measurement_as_asked(server, t
     row = r["rows"][dim.replace("_", " ")]  # body, enriched, delta in cm as the page shows them
     assert float(row[1]) == pytest.approx(after["measurements"][dim] / 10, abs=0.051), row
     assert any(o.endswith(" cm") and float(o.split()[0]) == delta / 10 for o in r["shownOutput"]), r["shownOutput"]
+
+
+def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twelve):
+    """Through the browser: the curve job runs on 12 people with chart 1's dims and widths, the bar shows its
+    progress, the plot has one point per size at the job's own held-out fits, and the fit rises with K."""
+    r = json.loads(run_node("curve.mjs", server, str(ARTIFACTS), twelve["dataset_id"], "5", "chest_girth, waist_girth", "4, 4"))
+    assert r["consoleErrors"] == [] and r["error"] is None, r
+    brand_a = api(server, "GET", "/size-charts/brand-a")  # chart 1: its dims and unit prefill the panel
+    assert r["prefilled"]["dims"] == ", ".join(brand_a["dims"][:4]) and r["prefilled"]["unit"] == brand_a["unit"]
+    jobs = api(server, "GET", f"/datasets/{twelve['dataset_id']}/jobs?limit=50")["items"]
+    job = next(j for j in jobs if j["kind"] == "size_curve")
+    assert job["state"] == "SUCCESS" and job["result"]["n"] >= 11 and job["result"]["width"] == [4, 4], job
+    rows = job["result"]["rows"]
+    assert [p["k"] for p in r["points"]] == [1, 2, 3, 4, 5] == [row["n_sizes"] for row in rows]
+    assert [p["fit"] for p in r["points"]] == pytest.approx([row["fit"] for row in rows])
+    assert r["points"][-1]["fit"] > r["points"][0]["fit"]  # more sizes fit more of the held-out people
+    assert r["points"][-1]["cy"] < r["points"][0]["cy"]  # and the line is drawn rising
+    assert r["band"] and len(r["table"]) == 5
+    assert r["table"][0][1] == f"{100 * rows[0]['fit']:.1f}"
+    assert 100 in r["progressSeen"], r["progressSeen"]  # the bar followed the job to its end
+    assert r["grading"][0] == "measurement (in)" and len(r["grading"]) == 1 + 6  # brand-a's 6 sizes
+
+
+def test_optimising_a_chart_and_exporting_its_csv_gives_the_table_on_screen(server, twelve):
+    """Through the browser: optimise 3 chest × waist sizes, download the new chart's CSV from the page, parse
+    it, and find every Min and Max the page's table shows (2 decimals)."""
+    import csv as csv_mod
+    import io
+
+    r = json.loads(run_node("chart-export.mjs", server, str(ARTIFACTS), twelve["dataset_id"]))
+    assert r["consoleErrors"] == [] and "New chart" in r["status"], r["status"]
+    assert r["filename"].endswith(".csv")
+    rows = [row for row in csv_mod.reader(io.StringIO(r["csv"])) if row and not row[0].startswith("#")]
+    header, body = rows[0], {row[0]: row[1:] for row in rows[1:]}
+    sizes = header[1:-1]
+    assert sizes == r["shown"]["heads"][2:-1] and len(sizes) == 3
+    for d in ("chest_girth", "waist_girth"):
+        for which, key in (("Min", f"{d} (min)"), ("Max", f"{d} (max)")):
+            shown = r["shown"]["rows"][f"{d.removesuffix('_girth')} {which}"]
+            assert [shown[s] for s in sizes] == [f"{float(v):.2f}" for v in body[key][:-1]], (d, which, shown, body[key])
