@@ -8,7 +8,8 @@ sum_i c_{b,i} w_i f_i / sum_i c_{b,i} w_i. Wilson's score interval,
 
     (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n),
 
-is the closed form for the unweighted case (a cross-check of the bootstrap).
+is the closed form for the unweighted case (a cross-check of the bootstrap). Unweighted, the
+resampled count of fits is exactly Binomial(n, p), so it is drawn as such (no n x B resample).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from scipy.stats import norm
 
 
 def bootstrap_share(fits, weights=None, n_boot: int = 2000, level: float = 0.95, seed: int = 0,
-                    max_cells: int = 20_000_000) -> tuple[float, float]:
+                    max_cells: int = 4_000_000) -> tuple[float, float]:
     """Percentile bootstrap interval (lo, hi) of the (weighted) share of True in `fits`."""
     f = np.asarray(fits, dtype=float).reshape(-1)
     n = len(f)
@@ -28,6 +29,10 @@ def bootstrap_share(fits, weights=None, n_boot: int = 2000, level: float = 0.95,
     if w.shape != f.shape or np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
         raise ValueError("weights must be one finite, non-negative number per person, not all zero")
     rng = np.random.default_rng(seed)
+    a = (1.0 - level) / 2.0
+    if weights is None:  # the count of fits in n draws with replacement is Binomial(n, p): no resampling needed
+        s = rng.binomial(n, f.mean(), size=n_boot) / n
+        return float(np.quantile(s, a)), float(np.quantile(s, 1.0 - a))
     shares = []
     per_block = max(1, max_cells // n)  # memory stays bounded for large samples
     for start in range(0, n_boot, per_block):
@@ -35,7 +40,6 @@ def bootstrap_share(fits, weights=None, n_boot: int = 2000, level: float = 0.95,
         cw = c * w
         shares.append((cw @ f) / np.maximum(cw.sum(axis=1), 1e-300))
     s = np.concatenate(shares)
-    a = (1.0 - level) / 2.0
     return float(np.quantile(s, a)), float(np.quantile(s, 1.0 - a))
 
 
