@@ -545,30 +545,25 @@ def _analysis_failed(analysis_id: str, job_id: str, message: str, detail: str | 
 @celery_app.task(name="bodyatlas.light.optimize_chart", max_retries=_max_retries(), **_RETRY)
 def optimize_chart(self, job_id: str, request: dict) -> dict:
     """Optimise a size chart on a dataset's measurements and store it (idempotent: one chart per job)."""
-    job = JobReporter(job_id)
-    with store() as s:
-        j = s.get(Job, job_id)
-        if j is None or j.state in ("REVOKED", "SUCCESS"):
-            return {"job_id": job_id, "skipped": True}
-    try:
-        with in_flight(job_id, "optimize"):
-            return _optimize(self, job, job_id, request)
-    except DeliveriesExhausted as exc:
-        job.update(state="FAILURE", error=str(exc))
-        return {"job_id": job_id, "ok": False}
+    return _run_dataset_job(self, job_id, "optimize", _optimize, request)
 
 
 @celery_app.task(name="bodyatlas.light.size_curve", max_retries=_max_retries(), **_RETRY)
 def size_curve(self, job_id: str, request: dict) -> dict:
     """The coverage-sizes curve K = 1 .. max_sizes on a dataset; its rows go in the job's result."""
+    return _run_dataset_job(self, job_id, "curve", _size_curve, request)
+
+
+def _run_dataset_job(task, job_id: str, stage: str, work, request: dict) -> dict:
+    """One job's one task: skipped once ended, its deliveries counted (a worker that keeps dying ends it)."""
     job = JobReporter(job_id)
     with store() as s:
         j = s.get(Job, job_id)
         if j is None or j.state in ("REVOKED", "SUCCESS"):
             return {"job_id": job_id, "skipped": True}
     try:
-        with in_flight(job_id, "curve"):
-            return _size_curve(self, job, job_id, request)
+        with in_flight(job_id, stage):
+            return work(task, job, job_id, request)
     except DeliveriesExhausted as exc:
         job.update(state="FAILURE", error=str(exc))
         return {"job_id": job_id, "ok": False}
