@@ -582,7 +582,7 @@ def _size_curve(task, job, job_id: str, request: dict) -> dict:
         k_max = int(request["max_sizes"])
         job.progress(0.1, f"1 to {k_max} sizes over {len(ids)} people")
         t0 = time.perf_counter()
-        # the certified bound is minutes of MILP per K: it belongs in reports (`bodyatlas chart curve --bound-up-to`)
+        # the certified bound takes up to a minute of subgradient steps per K: it belongs in reports (`bodyatlas chart curve --bound-up-to`)
         rows = coverage_curve(X, [w * f for w in request["width"]], sizes=range(1, k_max + 1),
                               holdout=CURVE_HOLDOUT, bound_up_to=0,
                               progress=lambda frac, msg: job.progress(0.1 + 0.85 * frac, msg))
