@@ -10,10 +10,11 @@ folder for blobs, all under `BODYATLAS_DATA_DIR` (default `./var`). Production s
 from __future__ import annotations
 
 import functools
+import ipaddress
 from typing import Literal
 from pathlib import Path
 
-from pydantic import model_validator
+from pydantic import field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -48,6 +49,8 @@ class Settings(BaseSettings):
     webhook_max_attempts: int = 8  # a webhook delivery is tried this many times in all, then FAILED
     webhook_retry_base_s: float = 10.0  # the first retry's delay; then x2 each time, at most an hour
     webhook_timeout_s: float = 10.0  # a receiver that has not answered by then counts as a failed attempt
+    # Deliveries go only to public addresses; these CIDRs are opened too (an intranet PLM: ["10.20.0.0/16"]).
+    webhook_allowed_networks: list[str] = []
     idempotency_ttl_s: int = 86_400  # how long a POST's Idempotency-Key replays its first answer
     request_timeout_s: float = 300.0  # answer 504 when a request has not started answering by then; 0 = off
     worker_concurrency: int | None = None  # worker processes; default: one per core (at most 2) embedded, else 1
@@ -84,6 +87,16 @@ class Settings(BaseSettings):
     @property
     def resolved_allowed_hosts(self) -> list[str]:
         return ["*"] if "*" in self.allowed_hosts else ["localhost", "127.0.0.1", "::1", *self.allowed_hosts]
+
+    @field_validator("webhook_allowed_networks")
+    @classmethod
+    def _networks_parse(cls, cidrs: list[str]) -> list[str]:
+        for cidr in cidrs:
+            try:
+                ipaddress.ip_network(cidr.strip(), strict=False)
+            except ValueError as exc:
+                raise ValueError(f"BODYATLAS_WEBHOOK_ALLOWED_NETWORKS holds a bad network: {exc}") from None
+        return cidrs
 
     @model_validator(mode="after")
     def _soft_within_hard(self) -> "Settings":

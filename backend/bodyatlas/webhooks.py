@@ -13,13 +13,25 @@ body with
 
 A receiver recomputes the HMAC over the raw body with its secret and compares in
 constant time (`verify`); the body's `created_at` lets it refuse old replays.
+
+Destinations (server-side request forgery): a delivery goes only to a public address, one
+for which `ipaddress` says `is_global`, or to one inside `BODYATLAS_WEBHOOK_ALLOWED_NETWORKS`
+(CIDRs an operator opens, e.g. a PLM on `10.20.0.0/16`). A URL naming a refused address or a
+loopback name is refused when it is registered (`check_url`); every delivery resolves the
+host again and connects only to an address `address_allowed` passes (a name that later
+resolves inside is refused then: DNS rebinding). Redirects are not followed.
 """
 
 from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import json
+from collections.abc import Iterable
+from urllib.parse import urlsplit
+
+from bodyatlas.errors import InputError
 
 from bodyatlas.store.models import Job, utcnow
 from bodyatlas.store.repositories import TERMINAL_BODY_STATES, TERMINAL_JOB_STATES, DatasetRepository
@@ -81,3 +93,50 @@ def job_events(s, job: Job) -> list[tuple[str, str, dict]]:
 def retry_delay(attempt: int, base_s: float, max_s: float = 3600.0) -> float:
     """Exponential backoff: base, 2 base, 4 base, ... seconds after attempts 1, 2, 3, ..., at most `max_s`."""
     return min(max_s, base_s * 2 ** max(0, attempt - 1))
+
+
+LOOPBACK_NAMES = ("localhost", "localhost.localdomain", "ip6-localhost", "ip6-loopback")
+
+
+def networks(cidrs: Iterable[str]) -> list[ipaddress.IPv4Network | ipaddress.IPv6Network]:
+    """The operator's allowed networks, parsed (`10.0.0.0/8`, `fd00::/8`, a bare address = one host); the
+    settings checked them when they were read."""
+    return [ipaddress.ip_network(c.strip(), strict=False) for c in cidrs]
+
+
+def address_allowed(address: str, allowed: Iterable = ()) -> bool:
+    """True when a delivery may connect to `address`: a global unicast address, or one in `allowed`.
+
+    IPv4-mapped IPv6 (`::ffff:127.0.0.1`) is judged as the IPv4 address it maps."""
+    try:
+        ip = ipaddress.ip_address(address.split("%", 1)[0])
+    except ValueError:
+        return False
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        ip = ip.ipv4_mapped
+    if any(ip.version == net.version and ip in net for net in allowed):
+        return True
+    return ip.is_global and not ip.is_multicast
+
+
+def check_url(url: str, allowed: Iterable = ()) -> None:
+    """Refuse (InputError) a webhook URL that is not http(s) with a host, holds credentials, or names a
+    loopback host or an address `address_allowed` refuses. Names are not resolved here (deliveries do)."""
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise InputError(f"the webhook URL must be an http or https URL with a host, got {url!r}")
+    if parts.username or parts.password:
+        raise InputError("the webhook URL must not hold credentials: the signature authenticates the sender")
+    host = parts.hostname.rstrip(".").lower()
+    try:
+        ipaddress.ip_address(host.split("%", 1)[0])
+        literal = True
+    except ValueError:
+        literal = False
+    allowed = list(allowed)
+    if (literal and not address_allowed(host, allowed)) or (
+            not literal and (host in LOOPBACK_NAMES or host.endswith(".localhost"))
+            and not address_allowed("127.0.0.1", allowed)):
+        raise InputError(f"the webhook URL's host {parts.hostname!r} is not a public address: deliveries go only "
+                         "to public addresses unless the operator allows the network "
+                         "(BODYATLAS_WEBHOOK_ALLOWED_NETWORKS)")

@@ -70,7 +70,8 @@ def hooked(redis_url, tmp_path_factory):
     data = tmp_path_factory.mktemp("webhooks")
     _flush_redis()
     env = service_env(data, None, BODYATLAS_WRITE_REQUIRES_KEY="1", BODYATLAS_READ_REQUIRES_KEY="1",
-                      BODYATLAS_WEBHOOK_RETRY_BASE_S="1", BODYATLAS_WEBHOOK_MAX_ATTEMPTS="4")
+                      BODYATLAS_WEBHOOK_RETRY_BASE_S="1", BODYATLAS_WEBHOOK_MAX_ATTEMPTS="4",
+                      BODYATLAS_WEBHOOK_ALLOWED_NETWORKS='["127.0.0.1/32"]')  # the receiver is on loopback
     svc = Services(env, data)
     svc.start_api()
     svc.start_worker(concurrency=1)

@@ -8,12 +8,18 @@ A 2xx answer delivers it; anything else (a status, a refused connection, a timeo
 retried `BODYATLAS_WEBHOOK_MAX_ATTEMPTS` times in all, after `BODYATLAS_WEBHOOK_RETRY_BASE_S`
 x 1, 2, 4, ... seconds (capped at an hour), then the delivery ends FAILED with the last error.
 Jobs that end outside the worker (the reaper's, a broker outage's) send no event.
+A delivery connects only to an address `bodyatlas.webhooks.address_allowed` passes, resolved at
+delivery time; one whose host resolves to no such address ends FAILED at once (no retries), and
+redirects are not followed (a 3xx is a failed attempt).
 """
 
 from __future__ import annotations
 
+import functools
+import http.client
 import inspect
 import logging
+import socket
 import urllib.error
 import urllib.request
 
@@ -23,7 +29,7 @@ from bodyatlas import __version__
 from bodyatlas.settings import get_settings
 from bodyatlas.store.models import Job, WebhookSubscription, utcnow
 from bodyatlas.store.repositories import WebhookRepository
-from bodyatlas.webhooks import body_bytes, job_events, job_owner, retry_delay, sign
+from bodyatlas.webhooks import address_allowed, body_bytes, job_events, job_owner, networks, retry_delay, sign
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.context import store
 
@@ -51,6 +57,87 @@ def queue_job_events(job_id: str) -> int:
     for delivery_id in queued:
         celery_app.send_task(DELIVER, args=[delivery_id])
     return len(queued)
+
+
+class DestinationRefused(Exception):
+    """The receiver's host resolves to no address a delivery may connect to (not an OSError: not retried)."""
+
+
+def _guarded_connection(address, timeout, source_address=None, *, allowed=()):
+    """`socket.create_connection`, but only to resolved addresses `address_allowed` passes."""
+    host, port = address
+    last, refused = None, []
+    for family, type_, proto, _name, sockaddr in socket.getaddrinfo(host, port, type=socket.SOCK_STREAM):
+        if not address_allowed(sockaddr[0], allowed):
+            refused.append(sockaddr[0])
+            continue
+        sock = socket.socket(family, type_, proto)
+        try:
+            if timeout is not socket._GLOBAL_DEFAULT_TIMEOUT:  # noqa: SLF001 - the stdlib's sentinel
+                sock.settimeout(timeout)
+            if source_address:
+                sock.bind(source_address)
+            sock.connect(sockaddr)
+            return sock
+        except OSError as exc:
+            sock.close()
+            last = exc
+    if last is not None:
+        raise last
+    raise DestinationRefused(f"{host} resolves to {', '.join(sorted(set(refused))) or 'nothing'}: not a public "
+                             "address and not in BODYATLAS_WEBHOOK_ALLOWED_NETWORKS")
+
+
+class _GuardedHTTP(http.client.HTTPConnection):
+    def __init__(self, *args, allowed=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self._create_connection = functools.partial(_guarded_connection, allowed=allowed)
+
+
+class _GuardedHTTPS(http.client.HTTPSConnection):
+    def __init__(self, *args, allowed=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self._create_connection = functools.partial(_guarded_connection, allowed=allowed)
+
+
+class _GuardedHTTPHandler(urllib.request.HTTPHandler):
+    def __init__(self, allowed):
+        super().__init__()
+        self.allowed = allowed
+
+    def http_open(self, req):
+        return self.do_open(functools.partial(_GuardedHTTP, allowed=self.allowed), req)
+
+
+class _GuardedHTTPSHandler(urllib.request.HTTPSHandler):
+    def __init__(self, allowed):
+        super().__init__()
+        self.allowed = allowed
+
+    def https_open(self, req):
+        return self.do_open(functools.partial(_GuardedHTTPS, allowed=self.allowed), req, context=self._context)
+
+
+class _NoRedirects(urllib.request.HTTPRedirectHandler):
+    def redirect_request(self, *_args, **_kwargs):
+        return None  # the 3xx surfaces as an HTTPError: a redirect could point inside
+
+
+def post(url: str, body: bytes, headers: dict, timeout_s: float, allowed=()) -> tuple[int | None, str | None, bool]:
+    """POST `body` to `url` through the destination guard: (status or None, error or None, refused)."""
+    opener = urllib.request.build_opener(urllib.request.ProxyHandler({}), _GuardedHTTPHandler(allowed),
+                                         _GuardedHTTPSHandler(allowed), _NoRedirects())
+    request = urllib.request.Request(url, data=body, method="POST", headers=headers)
+    try:
+        with opener.open(request, timeout=timeout_s) as r:
+            return r.status, None, False
+    except DestinationRefused as exc:
+        return None, f"destination refused: {exc}"[:500], True
+    except urllib.error.HTTPError as exc:
+        note = " (redirects are not followed)" if 300 <= exc.code < 400 else ""
+        return exc.code, f"HTTP {exc.code}{note}", False
+    except (OSError, ValueError, http.client.HTTPException) as exc:  # refused, unreachable, timed out
+        return None, f"{type(exc).__name__}: {exc}"[:500], False
 
 
 def _job_id(task, args, kwargs) -> str | None:
@@ -89,23 +176,16 @@ def deliver_webhook(self, delivery_id: str) -> dict:
         if sub is None:
             return {"state": "GONE"}
         body, attempt = body_bytes(d.payload), d.attempts + 1
-        request = urllib.request.Request(sub.url, data=body, method="POST", headers={
+        status, error, refused = post(sub.url, body, {
             "Content-Type": "application/json", "User-Agent": f"BodyAtlas-Webhooks/{__version__}",
             "X-BodyAtlas-Event": d.event, "X-BodyAtlas-Delivery": d.id,
-            "X-BodyAtlas-Signature": sign(sub.secret, body)})
-        status, error = None, None
-        try:
-            with urllib.request.urlopen(request, timeout=settings.webhook_timeout_s) as r:  # noqa: S310 - http(s) only
-                status = r.status
-        except urllib.error.HTTPError as exc:
-            status, error = exc.code, f"HTTP {exc.code}"
-        except (OSError, ValueError) as exc:  # refused, unreachable, timed out
-            error = f"{type(exc).__name__}: {exc}"[:500]
+            "X-BodyAtlas-Signature": sign(sub.secret, body)},
+            settings.webhook_timeout_s, networks(settings.webhook_allowed_networks))
         if status is not None and 200 <= status < 300:
             repo.update_delivery(d.id, state="DELIVERED", attempts=attempt, last_status=status, last_error=None,
                                  delivered_at=utcnow())
             return {"state": "DELIVERED", "attempts": attempt}
-        done = attempt >= settings.webhook_max_attempts
+        done = refused or attempt >= settings.webhook_max_attempts
         repo.update_delivery(d.id, attempts=attempt, last_status=status, last_error=error,
                              state="FAILED" if done else "PENDING")
     if done:

@@ -3,22 +3,19 @@
 from __future__ import annotations
 
 import secrets
-from urllib.parse import urlsplit
 
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import WebhookCreate
-from bodyatlas.errors import InputError, NotFound
+from bodyatlas.errors import NotFound
+from bodyatlas.settings import get_settings
 from bodyatlas.store.models import WebhookSubscription
 from bodyatlas.store.repositories import Tenant, WebhookRepository
+from bodyatlas.webhooks import check_url, networks
 
 
 def create(s: Session, req: WebhookCreate, tenant: Tenant) -> WebhookSubscription:
-    parts = urlsplit(req.url)
-    if parts.scheme not in ("http", "https") or not parts.hostname:
-        raise InputError(f"the webhook URL must be an http or https URL with a host, got {req.url!r}")
-    if parts.username or parts.password:
-        raise InputError("the webhook URL must not hold credentials: the signature authenticates the sender")
+    check_url(req.url, networks(get_settings().webhook_allowed_networks))
     return WebhookRepository(s).create(owner=tenant.key_id, url=req.url, events=sorted(set(req.events)),
                                        secret="whsec_" + secrets.token_urlsafe(32))
 
