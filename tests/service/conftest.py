@@ -62,6 +62,7 @@ class Services:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.api_base = self.base + "/api/v1"
+        self.headers: dict[str, str] = {}  # sent with every request (an X-API-Key), a call's own headers win
 
     def _spawn(self, args: list[str], name: str) -> subprocess.Popen:
         log = open(self.log_dir / f"{name}.log", "ab")
@@ -97,7 +98,7 @@ class Services:
     def call(self, method: str, path: str, body=None, data: bytes | None = None, ctype: str | None = None,
              headers: dict | None = None, timeout: float = 60):
         """(status, parsed JSON or bytes)."""
-        h = dict(headers or {})
+        h = {**self.headers, **(headers or {})}
         if body is not None:
             data, ctype = json.dumps(body).encode(), "application/json"
         if ctype:
