@@ -69,3 +69,37 @@ def test_blobs_are_content_addressed_inside_their_folder(tmp_path):
     key = store.put(b"mesh bytes")
     assert store.path(key).resolve().is_relative_to((tmp_path / "blobs").resolve())
     assert store.get(key) == b"mesh bytes" and store.put(b"mesh bytes") == key
+
+
+def test_a_cross_origin_client_may_read_the_headers_the_api_sets(app_with):
+    """ETag, Retry-After, Idempotent-Replayed, X-Request-ID... are not CORS-safelisted: a browser on a CORS origin
+    reads them only when Access-Control-Expose-Headers names them, on every answer: a replay and a 429 too."""
+    from bodyatlas.api.app import EXPOSED_HEADERS
+
+    from .api_client import new_key
+
+    app = app_with(cors_origins='["https://plm.example.com"]', rate_limit="3/minute", rate_limit_storage="memory://")
+    token = new_key("browser")
+    origin = {"Origin": "https://plm.example.com", "X-API-Key": token}
+
+    def exposed(r) -> set[str]:
+        assert r.headers.get("access-control-allow-origin") == "https://plm.example.com", (r.status_code, r.headers)
+        return {h.strip().lower() for h in r.headers.get("access-control-expose-headers", "").split(",")}
+
+    async def go():
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1") as c:
+            chart = await c.get("/api/v1/size-charts/brand-a", headers=origin)
+            body = {"name": "d", "kind": "measurements"}
+            first = await c.post("/api/v1/datasets", json=body, headers={**origin, "Idempotency-Key": "k-1"})
+            again = await c.post("/api/v1/datasets", json=body, headers={**origin, "Idempotency-Key": "k-1"})
+            limited = await c.get("/api/v1/size-charts", headers=origin)  # the key's 4th request this minute
+            return chart, first, again, limited
+
+    chart, first, again, limited = asyncio.run(go())
+    wanted = {h.lower() for h in EXPOSED_HEADERS}
+    assert {"etag", "location", "retry-after", "idempotent-replayed", "x-request-id"} <= wanted
+    assert chart.status_code == 200 and chart.headers["etag"] and exposed(chart) >= wanted
+    assert first.status_code == 201 and exposed(first) >= wanted
+    assert again.status_code == 201 and again.headers["idempotent-replayed"] == "true" and exposed(again) >= wanted
+    assert again.json()["id"] == first.json()["id"]
+    assert limited.status_code == 429 and limited.headers["retry-after"] and exposed(limited) >= wanted

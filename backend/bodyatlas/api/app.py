@@ -40,6 +40,10 @@ from bodyatlas.store.db import upgrade
 
 log = logging.getLogger("bodyatlas.api")
 
+# The response headers a browser client on a CORS origin may read (CORS shows it only the safelisted ones
+# otherwise): the conditional-request and 202 headers, the replay mark, the request id, the download name.
+EXPOSED_HEADERS = ("ETag", "Location", "Retry-After", "Idempotent-Replayed", "X-Request-ID", "Content-Disposition")
+
 
 def _validation_message(exc: RequestValidationError) -> str:
     parts = []
@@ -173,11 +177,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "unless a `unit` says otherwise; lists are pages `{items, total, limit, offset}`; "
                               "errors are RFC 9457 problem details (`application/problem+json`: type, title, status, "
                               "detail, instance and a stable `code`, described at `/api/v1/problems`).")
-    if settings.cors_origins:
-        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
-                           allow_methods=["*"], allow_headers=["*"])
     install_error_handlers(app)
     # Added innermost first: Idempotency-Key replays (after every refusal), the timeout; outermost the Host check,
+    # CORS inside it (its headers on refusals and replays too),
     # then size and rate are refused before any work.
     app.add_middleware(Idempotency, settings=settings)  # innermost: after every limit, around the routes
     app.add_middleware(RequestTimeout, seconds=settings.request_timeout_s)
@@ -185,6 +187,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(RateLimit, rate=settings.rate_limit, storage=settings.rate_limit_storage,
                        limit_loopback=settings.rate_limit_loopback, settings=settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_mb * 1_000_000 + 1_000_000)  # + multipart framing
+    if settings.cors_origins:  # outside the refusals and the replays: a 429, a 413 or a replay is readable too
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
+                           allow_headers=["*"], expose_headers=list(EXPOSED_HEADERS))
     app.add_middleware(ProblemTrustedHost, allowed_hosts=settings.resolved_allowed_hosts)
     app.state.metrics = Metrics(settings)  # outermost: every request gets its id and is counted, refusals too
     app.add_middleware(RequestContext, metrics=app.state.metrics)
