@@ -7,10 +7,11 @@ lengths are millimetres unless a `unit` (mm | cm | in) says otherwise.
 from __future__ import annotations
 
 import math
-from datetime import datetime
-from typing import Any, Generic, Literal, TypeVar
+import re
+from datetime import datetime, timezone
+from typing import Annotated, Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
 
@@ -29,12 +30,12 @@ _AT = "2026-12-17T09:30:00Z"
 JOB_EXAMPLE = {"id": _JOB, "kind": "body_pipeline", "state": "STARTED", "progress": 0.5, "stage": "measure",
                "message": None, "error": None, "body_id": _BODY, "dataset_id": _DS, "analysis_id": None,
                "chart_id": None, "timings": {"synthesise": 3.2}, "result": None, "attempts": 1, "created_at": _AT,
-               "started_at": _AT, "finished_at": None}
+               "started_at": _AT, "finished_at": None, "updated_at": _AT}
 BODY_EXAMPLE = {"id": _BODY, "dataset_id": _DS, "source": "row", "name": "row-12", "gender": "female",
                 "state": "SUCCESS", "stage": "done", "job_id": _JOB, "parent_id": None,
                 "measurements": {"stature": 1642.0, "chest_girth": 912.5, "waist_girth": 781.0, "hip_girth": 1004.2},
                 "target": {"stature": 1640.0, "chest_girth": 915.0}, "error": None, "has_mesh": True,
-                "has_spectrum": True, "created_at": _AT}
+                "has_spectrum": True, "created_at": _AT, "updated_at": _AT}
 DATASET_EXAMPLE = {"id": _DS, "name": "fit study 2026", "kind": "measurements", "description": None,
                    "spectrum_operator": "mds", "spectrum_k": 300, "is_demo": False, "created_at": _AT,
                    "bodies": {"SUCCESS": 118, "RUNNING": 2}, "n_bodies": 120, "progress": 0.983,
@@ -53,6 +54,27 @@ ANALYSIS_EXAMPLE = {"id": _ID, "dataset_id": _DS, "state": "SUCCESS", "method": 
                                   "medoid_body_id": _BODY, "measurements": {"chest_girth": 905.1}}],
                     "quality": {"trustworthiness": 0.93, "continuity": 0.95}, "error": None, "created_at": _AT,
                     "finished_at": _AT}
+
+
+_RFC3339 = re.compile(r"\d{4}-\d{2}-\d{2}[Tt ]\d{2}:\d{2}:\d{2}(\.\d{1,9})?([Zz]|[+\- ]\d{2}:\d{2})")
+
+
+def rfc3339(text: str) -> datetime:
+    """An RFC 3339 date-time (section 5.6: `2026-12-17T09:30:00Z`, `...T10:30:00.5+01:00`), offset required,
+    as an aware UTC datetime. A space where the offset's sign goes is read as `+` (a `+` left unencoded in a
+    query string arrives as a space); a naive time, a date alone or a Unix number is refused."""
+    t = text.strip()
+    if len(t) > 40 or not _RFC3339.fullmatch(t):
+        raise ValueError("not an RFC 3339 date-time with an offset, e.g. 2026-12-17T09:30:00Z")
+    if t[-6] == " ":
+        t = t[:-6] + "+" + t[-5:]
+    try:
+        return datetime.fromisoformat(t.upper().replace("Z", "+00:00")).astimezone(timezone.utc)
+    except ValueError:
+        raise ValueError(f"not a valid date-time: {text.strip()!r} (RFC 3339, e.g. 2026-12-17T09:30:00Z)") from None
+
+
+Timestamp = Annotated[str, AfterValidator(rfc3339)]
 
 
 def example(value: dict) -> ConfigDict:
@@ -121,6 +143,8 @@ class JobOut(BaseModel):
     created_at: datetime
     started_at: datetime | None = None
     finished_at: datetime | None = None
+    updated_at: datetime | None = Field(default=None, description="last change (state, progress, result): what "
+                                                                     "`updated_since` compares")
 
 
 class BodyOut(BaseModel):
@@ -140,6 +164,8 @@ class BodyOut(BaseModel):
     has_mesh: bool = False
     has_spectrum: bool = False
     created_at: datetime
+    updated_at: datetime | None = Field(default=None, description="last change (state, stage, results): what "
+                                                                     "`updated_since` compares")
 
     @classmethod
     def of(cls, body) -> "BodyOut":

@@ -24,7 +24,8 @@ def utcnow() -> datetime:
 
 
 class UTCDateTime(TypeDecorator):
-    """Timezone-aware UTC datetimes on every backend (SQLite hands back naive ones)."""
+    """Timezone-aware UTC datetimes on every backend (SQLite hands back naive ones, and stores an aware one's
+    wall-clock digits without its offset: a bound value is converted to UTC first, so comparisons hold)."""
 
     impl = _DateTime(timezone=True)
     cache_ok = True
@@ -32,7 +33,7 @@ class UTCDateTime(TypeDecorator):
     def process_bind_param(self, value, dialect):
         if value is not None and value.tzinfo is None:
             value = value.replace(tzinfo=timezone.utc)
-        return value
+        return value.astimezone(timezone.utc) if value is not None else None
 
     def process_result_value(self, value, dialect):
         if value is not None and value.tzinfo is None:
@@ -89,6 +90,9 @@ class Body(Base):
     claimed_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
     owner: Mapped[str | None] = mapped_column(String(16), nullable=True)  # bodies without a dataset only
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    # every change of the row (an ORM flush or a Core UPDATE): what `updated_since` compares
+    updated_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), default=utcnow, onupdate=utcnow,
+                                                        nullable=True, index=True)
 
 
 class Job(Base):
@@ -112,6 +116,8 @@ class Job(Base):
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)  # last report
+    updated_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), default=utcnow, onupdate=utcnow,
+                                                        nullable=True, index=True)  # every change: `updated_since`
     # stage -> starts without an orderly exit (the worker died in them); 0 once the stage has ended
     deliveries: Mapped[dict | None] = mapped_column(JSON, nullable=True)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sqlalchemy import and_, case, delete, func, or_, select, true, update
+from sqlalchemy import and_, case, delete, exists, func, or_, select, true, update
 from sqlalchemy.orm import Session
 
 from bodyatlas.store.models import (Analysis, ApiKey, Body, Dataset, IdempotencyRecord, Job, SizeChartRow,
@@ -74,6 +74,16 @@ def visible_charts(tenant: Tenant):
     return true() if tenant.admin else tenant.owns(chart_owner())
 
 
+def dataset_changed_since(since):
+    """SQL: the dataset's representation may differ from what it was at `since` (inclusive: a row changed at
+    exactly `since` is listed again): it was created then or later, or one of its bodies, jobs or analyses was."""
+    return or_(Dataset.created_at >= since,
+               exists().where(Body.dataset_id == Dataset.id, Body.updated_at >= since),
+               exists().where(Job.dataset_id == Dataset.id, Job.updated_at >= since),
+               exists().where(Analysis.dataset_id == Dataset.id,
+                              or_(Analysis.created_at >= since, Analysis.finished_at >= since)))
+
+
 class _Repo:
     model = None
     visible = None  # Tenant -> SQL clause of the rows it sees
@@ -113,9 +123,11 @@ class DatasetRepository(_Repo):
     model = Dataset
     visible = staticmethod(visible_datasets)
 
-    def page(self, limit: int = 50, offset: int = 0, tenant: Tenant = ADMIN):
-        return self._page(select(Dataset).where(visible_datasets(tenant)).order_by(Dataset.created_at.desc()),
-                          limit, offset)
+    def page(self, limit: int = 50, offset: int = 0, tenant: Tenant = ADMIN, updated_since=None):
+        q = select(Dataset).where(visible_datasets(tenant)).order_by(Dataset.created_at.desc(), Dataset.id)
+        if updated_since is not None:
+            q = q.where(dataset_changed_since(updated_since))
+        return self._page(q, limit, offset)
 
     def find_demo(self) -> Dataset | None:
         return self.s.scalars(select(Dataset).where(Dataset.is_demo.is_(True)).limit(1)).first()
@@ -139,8 +151,10 @@ class BodyRepository(_Repo):
     visible = staticmethod(visible_bodies)
 
     def page(self, dataset_id: str | None = None, state: str | None = None, source: str | None = None,
-             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
+             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN, updated_since=None):
         q = select(Body).where(visible_bodies(tenant)).order_by(Body.created_at, Body.id)
+        if updated_since is not None:
+            q = q.where(Body.updated_at >= updated_since)
         if dataset_id:
             q = q.where(Body.dataset_id == dataset_id)
         if state:
@@ -209,8 +223,10 @@ class JobRepository(_Repo):
         return super().create(kind=kind, **fields)
 
     def page(self, dataset_id: str | None = None, state: str | None = None, kind: str | None = None,
-             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
+             limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN, updated_since=None):
         q = select(Job).where(visible_jobs(tenant)).order_by(Job.created_at.desc(), Job.id)
+        if updated_since is not None:
+            q = q.where(Job.updated_at >= updated_since)
         if dataset_id:
             q = q.where(Job.dataset_id == dataset_id)
         if state:
@@ -274,9 +290,11 @@ class SizeChartRepository(_Repo):
     model = SizeChartRow
     visible = staticmethod(visible_charts)
 
-    def page(self, limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
-        return self._page(select(SizeChartRow).where(visible_charts(tenant)).order_by(SizeChartRow.created_at),
-                          limit, offset)
+    def page(self, limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN, updated_since=None):
+        q = select(SizeChartRow).where(visible_charts(tenant)).order_by(SizeChartRow.created_at, SizeChartRow.id)
+        if updated_since is not None:
+            q = q.where(SizeChartRow.updated_at >= updated_since)
+        return self._page(q, limit, offset)
 
     def delete(self, chart_id: str, version: int | None = None) -> bool:
         """Delete the chart (only at `version` when given: a compare-and-delete); False if nothing was."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from fastapi import Path, Query
 
-from bodyatlas.api.schemas import ErrorOut
+from bodyatlas.api.schemas import ErrorOut, Timestamp
 from bodyatlas.body.export import MEDIA_TYPES, MESH_FORMATS
 
 API_PREFIX = "/api/v1"
@@ -24,6 +24,15 @@ BODY_SOURCE = Query(None, json_schema_extra={"enum": ["demo", "scan", "row", "en
 JOB_STATE = Query(None, json_schema_extra={"enum": ["PENDING", "STARTED", "SUCCESS", "FAILURE", "REVOKED"]})
 JOB_KIND = Query(None, json_schema_extra={"enum": ["body_pipeline", "analysis", "optimize_chart", "size_curve",
                                                     "enrich", "generate_demo_body"]})
+
+# Incremental sync: only what changed at or after this time (inclusive: a change at exactly that time comes again)
+UPDATED_SINCE = Query(None, description=(
+    "RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items "
+    "created or changed at or after it, in the list's usual order and pages. Poll with the time your previous "
+    "poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; "
+    "a naive time, a date alone or a Unix number is a 422."),
+    json_schema_extra={"format": "date-time", "example": "2026-12-17T09:30:00Z"})
+OptionalTimestamp = Timestamp | None
 
 
 class ValidationErrorOut(ErrorOut):

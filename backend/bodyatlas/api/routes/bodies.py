@@ -10,7 +10,7 @@ from bodyatlas.api.mesh_options import mesh_export_options
 from bodyatlas.api import examples
 from bodyatlas.api.examples import json_example
 from bodyatlas.api.routes import (ACCEPTED, API_PREFIX, BODY_SOURCE, BODY_STATE, MESH_FORMAT, MESH_RESPONSES,
-                                  conditional, errors)
+                                  UPDATED_SINCE, OptionalTimestamp, conditional, errors)
 from bodyatlas.api.schemas import (BodyOut, DemoBodyRequest, EnrichRequest, InertiaOut, MeasurementLoopsOut,
                                    MeasurementsOut, Page, QueuedBody, SpectrumOut, Unit)
 from bodyatlas.api.services import bodies as service
@@ -32,11 +32,12 @@ Density = Query(DEFAULT_DENSITY, max_length=40, description=(
 
 @router.get("", response_model=Page[BodyOut], responses=errors(422))
 def list_bodies(dataset_id: str | None = None, state: str | None = BODY_STATE, source: str | None = BODY_SOURCE,
-                page: PageParams = Depends(page_params), s: Session = Depends(db_session),
-                t: Tenant = Depends(tenant)):
-    """The key's bodies (an admin key's: all), optionally of one dataset, state or source."""
+                updated_since: OptionalTimestamp = UPDATED_SINCE, page: PageParams = Depends(page_params),
+                s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    """The key's bodies (an admin key's: all), optionally of one dataset, state or source, or only those
+    changed (state, stage, measurements, mesh) since `updated_since`."""
     items, total = BodyRepository(s).page(dataset_id, state=state, source=source, limit=page.limit,
-                                          offset=page.offset, tenant=t)
+                                          offset=page.offset, tenant=t, updated_since=updated_since)
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 

@@ -6,7 +6,8 @@ from sqlalchemy.orm import Session
 from bodyatlas.api.auth import tenant
 from bodyatlas.api.conditional import accepted
 from bodyatlas.api.deps import PageParams, blob_store, db_session, page_params, settings_dep
-from bodyatlas.api.routes import ACCEPTED, API_PREFIX, BODY_SOURCE, BODY_STATE, JOB_KIND, JOB_STATE, errors
+from bodyatlas.api.routes import (ACCEPTED, API_PREFIX, BODY_SOURCE, BODY_STATE, JOB_KIND, JOB_STATE, UPDATED_SINCE,
+                                  OptionalTimestamp, errors)
 from bodyatlas.api.schemas import (AnalysisCreate, AnalysisOut, BodyOut, DatasetCreate, DatasetOut, JobOut,
                                    Page)
 from bodyatlas.api.services import analyses as analysis_service
@@ -26,10 +27,11 @@ def create_dataset(req: DatasetCreate, s: Session = Depends(db_session), setting
 
 
 @router.get("", response_model=Page[DatasetOut], responses=errors(422))
-def list_datasets(page: PageParams = Depends(page_params), s: Session = Depends(db_session),
-                  t: Tenant = Depends(tenant)):
-    """The key's datasets (an admin key's: all), newest first."""
-    items, total = DatasetRepository(s).page(page.limit, page.offset, tenant=t)
+def list_datasets(page: PageParams = Depends(page_params), updated_since: OptionalTimestamp = UPDATED_SINCE,
+                  s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    """The key's datasets (an admin key's: all), newest first; with `updated_since`, those created since or
+    whose bodies, jobs or analyses changed since."""
+    items, total = DatasetRepository(s).page(page.limit, page.offset, tenant=t, updated_since=updated_since)
     return Page(items=[service.dataset_out(s, d) for d in items], total=total, limit=page.limit, offset=page.offset)
 
 
@@ -50,21 +52,22 @@ def delete_dataset(dataset_id: str, s: Session = Depends(db_session), blobs: Fol
 
 @router.get("/{dataset_id}/bodies", response_model=Page[BodyOut], responses=errors(404, 422))
 def dataset_bodies(dataset_id: str, state: str | None = BODY_STATE, source: str | None = BODY_SOURCE,
-                   page: PageParams = Depends(page_params), s: Session = Depends(db_session),
-                   t: Tenant = Depends(tenant)):
+                   updated_since: OptionalTimestamp = UPDATED_SINCE, page: PageParams = Depends(page_params),
+                   s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     service.get_dataset(s, dataset_id, t)
     items, total = BodyRepository(s).page(dataset_id, state=state, source=source, limit=page.limit,
-                                          offset=page.offset)
+                                          offset=page.offset, updated_since=updated_since)
     return Page(items=[BodyOut.of(b) for b in items], total=total, limit=page.limit, offset=page.offset)
 
 
 @router.get("/{dataset_id}/jobs", response_model=Page[JobOut], responses=errors(404, 422))
 def dataset_jobs(dataset_id: str, state: str | None = JOB_STATE, kind: str | None = JOB_KIND,
-                 page: PageParams = Depends(page_params), s: Session = Depends(db_session),
-                 t: Tenant = Depends(tenant)):
+                 updated_since: OptionalTimestamp = UPDATED_SINCE, page: PageParams = Depends(page_params),
+                 s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
     """The dataset's jobs, newest first (the progress of every body)."""
     service.get_dataset(s, dataset_id, t)
-    items, total = JobRepository(s).page(dataset_id, state=state, kind=kind, limit=page.limit, offset=page.offset)
+    items, total = JobRepository(s).page(dataset_id, state=state, kind=kind, limit=page.limit, offset=page.offset,
+                                         updated_since=updated_since)
     return Page(items=items, total=total, limit=page.limit, offset=page.offset)
 
 

@@ -12,7 +12,8 @@ from bodyatlas.api.auth import read_only, tenant
 from bodyatlas.api.conditional import accepted, if_match_satisfied, not_modified, not_modified_response
 from bodyatlas.api.examples import json_example
 from bodyatlas.api.deps import PageParams, db_session, page_params, session_maker
-from bodyatlas.api.routes import ACCEPTED, API_PREFIX, ETAG_HEADER, conditional, errors
+from bodyatlas.api.routes import (ACCEPTED, API_PREFIX, ETAG_HEADER, UPDATED_SINCE, OptionalTimestamp, conditional,
+                                  errors)
 from bodyatlas.api.schemas import (CurveRequest, EvaluateRequest, JobOut, OptimizeRequest, Page, RecommendRequest,
                                    SizeChartIn, SizeChartOut, Unit)
 from bodyatlas.api.services import charts as service
@@ -27,10 +28,11 @@ router = APIRouter(prefix="/size-charts", tags=["size-charts"])
 
 
 @router.get("", response_model=Page[SizeChartOut], responses=errors(422))
-def list_charts(page: PageParams = Depends(page_params), s: Session = Depends(db_session),
-                t: Tenant = Depends(tenant)):
-    """Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones."""
-    items, total = service.list_charts(s, page.limit, page.offset, t)
+def list_charts(page: PageParams = Depends(page_params), updated_since: OptionalTimestamp = UPDATED_SINCE,
+                s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    """Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones; with
+    `updated_since`, only the stored charts created or replaced (PUT) since (the built-ins never change)."""
+    items, total = service.list_charts(s, page.limit, page.offset, t, updated_since=updated_since)
     return Page(items=items, total=total, limit=page.limit, offset=page.offset)
 
 

@@ -93,9 +93,10 @@ def _forget(chart_id: str) -> None:
         _cache.pop(chart_id, None)
 
 
-def list_charts(s: Session, limit: int, offset: int, tenant: Tenant) -> tuple[list[SizeChartOut], int]:
-    builtins = [chart_out(n, builtin_chart(n)) for n in builtin_names()]
-    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0, tenant=tenant)
+def list_charts(s: Session, limit: int, offset: int, tenant: Tenant,
+                updated_since=None) -> tuple[list[SizeChartOut], int]:
+    builtins = [] if updated_since is not None else [chart_out(n, builtin_chart(n)) for n in builtin_names()]
+    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0, tenant=tenant, updated_since=updated_since)
     stored = [chart_out(r.id, chart_from_dict(r.spec), r) for r in rows]
     everything = builtins + stored
     return everything[offset: offset + limit], len(everything)
