@@ -136,7 +136,8 @@ def test_an_xlsx_import_is_parsed_off_the_event_loop(app_with, monkeypatch):
                 c.post("/api/v1/size-charts/import", content=data, headers={"content-type": XLSX}),
                 health_while_parsing())
             assert imported.status_code == 201, imported.text
-            assert imported.json()["sizes"] == builtin_chart("brand-b").to_dict()["sizes"]
+            sizes = [{k: v for k, v in x.items() if k != "designation"} for x in imported.json()["sizes"]]  # additive
+            assert sizes == builtin_chart("brand-b").to_dict()["sizes"]
             assert status == 200 and waited < 0.5, waited
 
     asyncio.run(go())

@@ -137,7 +137,8 @@ def test_pom_codes_on_every_measurement_and_in_the_export():
         assert pom_code(n) == clause and name_for_code(f"ISO 8559-1 {clause}") == n
     rows = chart_to_rows(builtin_chart("brand-b"))
     header = next(i for i, r in enumerate(rows) if r[:1] == ["POM code"])
-    assert {r[0] for r in rows[header + 1:]} == {pom_code(d) for d in builtin_chart("brand-b").dims}
+    assert rows[-1][0] == "EN 13402-3"  # the sizes' designations (test_sizing_designation.py), after the POMs
+    assert {r[0] for r in rows[header + 1:-1]} == {pom_code(d) for d in builtin_chart("brand-b").dims}
     assert "5.3.4" in {r[0] for r in rows[header + 1:]}
     # a sheet may name a POM by code only, by name only, or by a common word
     by_name = ASTM_SHEET.replace("5.3.2;Neck girth", ";Collar").replace("5.3.4;", ";")

@@ -45,6 +45,8 @@ CHART_IN_EXAMPLE = {"name": "tops 2026", "unit": "cm", "dims": ["chest_girth", "
                     "sizes": [{"label": "S", "ranges": {"chest_girth": [84, 92], "waist_girth": [70, 78]}},
                               {"label": "M", "ranges": {"chest_girth": [92, 100], "waist_girth": [78, 86]}}]}
 CHART_OUT_EXAMPLE = {"id": _ID, "builtin": False, **CHART_IN_EXAMPLE,
+                     "sizes": [{**s, "designation": d} for s, d in zip(CHART_IN_EXAMPLE["sizes"], ["88-74", "96-82"])],
+                     "designation_dims": ["chest_girth", "waist_girth"],
                      "effective_width": {"chest_girth": 10.0, "waist_girth": 10.0}, "dataset_id": None,
                      "version": 1, "created_at": _AT, "updated_at": _AT}
 ANALYSIS_EXAMPLE = {"id": _ID, "dataset_id": _DS, "state": "SUCCESS", "method": "sammon", "n_components": 2,
@@ -513,7 +515,12 @@ class SizeChartOut(BaseModel):
     unit: str
     dims: list[str]
     allowance: dict[str, float]
-    sizes: list[dict[str, Any]]
+    sizes: list[dict[str, Any]] = Field(description="label, ranges, representative?, and `designation`: the size's "
+                                                    "EN 13402-3 designation (`96-80`), its control dims' body "
+                                                    "measures in whole cm (range centres), primary first")
+    designation_dims: list[str] = Field(default_factory=list, description=(
+        "the control dimensions of the designations, primary first: `meta.designation_dims` when the chart gives "
+        "them, else its dims with an EN 13402-1 body dimension, in order; empty: no designations"))
     effective_width: dict[str, Any] | None = Field(default=None, description="max - (min - allowance) per dim")
     dataset_id: str | None = Field(default=None, description="the dataset it was optimised on")
     version: int = 1

@@ -162,8 +162,13 @@ class SizeChart:
             if mx[:, j].max() < plo or lower[:, j].min() > phi:  # every size outside adult bodies
                 raise InputError(f"chart {name!r}: {d} brackets ({mn[:, j].min() / f:g}-{mx[:, j].max() / f:g} {u}) "
                                  f"are not plausible body lengths in {u}: is the unit wrong?")
-        return cls(name=name, unit=u, dims=dims, allowance=allow, sizes=tuple(parsed), meta=dict(meta or {}),
-                   min_mm=mn, max_mm=mx, allowance_mm=am, lower_mm=lower)
+        chart = cls(name=name, unit=u, dims=dims, allowance=allow, sizes=tuple(parsed), meta=dict(meta or {}),
+                    min_mm=mn, max_mm=mx, allowance_mm=am, lower_mm=lower)
+        if "designation_dims" in chart.meta:  # the EN 13402-3 control dimensions the designer chose
+            from bodyatlas.sizing.designation import designation_dims
+
+            designation_dims(chart)
+        return chart
 
     # ---------------------------------------------------------------- properties
     @property

@@ -18,7 +18,9 @@ Columns are found by their header words, in any order: `POM code` (an ISO 8559-1
 "Chest girth"), `Type` (value | min | max | grade; default value), `Unit` (cm | mm | in, per
 row; rows in another unit than the chart's are converted), `Tol -` and `Tol +` (or one `Tol`
 / `Tolerance` / `±` column for both sides), `Ease`; every other header cell is a size label.
-"Allowance", the seed's word for the minus tolerance, is read as `Tol -`.
+"Allowance", the seed's word for the minus tolerance, is read as `Tol -`. An export ends with a row
+`EN 13402-3;Size designation (Chest girth-Waist girth);;cm;;;;88-74;96-80;...`: each size's EN 13402-3
+designation (`sizing/designation.py`), derived from the rows above, so an import skips it.
 
 The fit rule (`sizing/model.py`), for a row of value v, tolerances t-, t+ and ease e (the
 garment's value over the body's): the body bracket is
@@ -43,6 +45,7 @@ import unicodedata
 import zipfile
 
 from bodyatlas.errors import InputError
+from bodyatlas.sizing.designation import EN13402_DIMENSIONS, designation_dims, size_designations
 from bodyatlas.sizing.labels import canonical_dim, csv_text, split_min_max, unquote
 from bodyatlas.sizing.model import _DECIMALS, SizeChart
 from bodyatlas.sizing.pom import name_for_code, pom_code, pom_label
@@ -57,6 +60,7 @@ XLSX_MAX_UNCOMPRESSED = 20_000_000  # its members unpacked: a size chart's workb
 XLSX_MAX_MEMBERS = 500
 
 HEADER = ["POM code", "POM", "Type", "Unit", "Tol -", "Tol +", "Ease"]
+DESIGNATION_CODE = "EN 13402-3"  # the row of each size's designation (sizing/designation.py); not read back
 _ROLES = {
     "pomcode": "code", "code": "code", "pomid": "code", "pom#": "code", "iso8559-1": "code", "iso": "code",
     "pom": "name", "pomname": "name", "pointofmeasure": "name", "description": "name", "measurement": "name",
@@ -256,6 +260,7 @@ def chart_from_rows(rows, unit: str | None = None, name: str | None = None, deci
 
     parsed = []  # (dim, type, unit, tol-, tol+, ease, values)
     reps = {}
+    control = None  # the EN 13402-3 control dims the designation row names
     for i, r in enumerate(rows[header_at + 1:], start=header_at + 2):
         if not any(c not in (None, "") and str(c).strip() for c in r):
             continue
@@ -265,6 +270,9 @@ def chart_from_rows(rows, unit: str | None = None, name: str | None = None, deci
             continue
         if not code and nm.lower() == "representative":  # optional: each size's representative body
             reps = {lab: _text(r[j]) for j, lab in sizes if j < len(r) and _text(r[j])}
+            continue
+        if code.casefold() == DESIGNATION_CODE.casefold():  # derived from the rows: only its control dims are read
+            control = _designation_control(nm)
             continue
         where = f"row {i} ({code or nm})"
         kind = _text(cell(r, "type")).lower()
@@ -358,7 +366,20 @@ def chart_from_rows(rows, unit: str | None = None, name: str | None = None, deci
         extra["base_size"] = labels[[lab.casefold() for lab in labels].index(base.casefold())]
     if meta.get("description"):
         extra["description"] = meta["description"]
+    if control and all(d in dims for d in control) and control != [d for d in dims if d in EN13402_DIMENSIONS]:
+        extra["designation_dims"] = control  # a choice of the designer's, not the default: kept
     return SizeChart.create(meta.get("name") or name or "chart", cu, dims, sizes_out, allowance, meta=extra)
+
+
+_BY_LABEL = {pom_label(d).casefold(): d for d in EN13402_DIMENSIONS}
+
+
+def _designation_control(name: str) -> list[str] | None:
+    """The control dims `Size designation (Chest girth-Waist girth)` names (as `chart_to_rows` writes them),
+    or None when it names something else (the row is derived: an edited one is not an error)."""
+    inside = name[name.find("(") + 1: name.rfind(")")] if "(" in name and name.endswith(")") else ""
+    dims = [_BY_LABEL.get(part.strip().casefold()) for part in inside.split("-")]
+    return dims if dims and None not in dims and len(set(dims)) == len(dims) else None
 
 
 def ungrade(increments: list[float], base: int) -> list[float]:
@@ -431,6 +452,10 @@ def chart_to_rows(chart: SizeChart, unit: str | None = None, layout: str = "valu
             out.append([code, label, "max", u, r(a), 0.0, 0.0] + [r(v) for v in hi])
     if any(s.representative for s in chart.sizes):
         out.append(["", "Representative", "", "", "", "", ""] + [csv_text(s.representative or "") for s in chart.sizes])
+    designations = size_designations(chart)
+    if designations[0] is not None:  # EN 13402-3: the control dims' body measures, whole cm (whatever `unit`)
+        named = "Size designation (" + "-".join(pom_label(d) for d in designation_dims(chart)) + ")"
+        out.append([DESIGNATION_CODE, named, "", "cm", "", "", ""] + designations)
     return out
 
 
