@@ -345,16 +345,26 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
     """MuJoCo MJCF of the body as a kinematic tree with the segments' inertias.
 
     The trunk is the free-floating root; every other segment is a body whose origin is
-    its proximal joint centre, attached to its parent by a ball joint there. Body axes
+    its proximal joint centre, attached to its parent there by one limited hinge per
+    anatomical motion (flexion, abduction, rotation...: `body/joint_limits.py`, AAOS ranges
+    of motion, each hinge's `ref` the angle the body's pose already has). Body axes
     are the world's (Z up, metres); each <inertial> gives the segment's mass, COM and
     full inertia tensor about the COM. A capsule per segment is for display only
     (contype/conaffinity 0, no mass: the explicit <inertial> is what MuJoCo uses).
     """
     from xml.sax.saxutils import quoteattr  # noqa: PLC0415
 
+    from bodyatlas.body.joint_limits import SOURCE as LIMITS_SOURCE  # noqa: PLC0415
+    from bodyatlas.body.joint_limits import joint_hinges, palm_normal  # noqa: PLC0415
+    from bodyatlas.body.segments import template_segmentation  # noqa: PLC0415
+
     inertia = inertia or body_inertia(vertices)
     segs = inertia["segments"]
     joints = joint_centres(vertices)
+    seg = template_segmentation()
+    palms = {h: palm_normal(np.asarray(vertices)[seg.segment_vertices(h)]) for h in ("hand_l", "hand_r")}
+    hinges = joint_hinges(joints, {s: (SEGMENT_JOINT_BONE[s], SEGMENT_END_BONE[s], SEGMENT_PARENT[s])
+                                   for s in SEGMENTS}, palms)
 
     def origin(s):
         return np.asarray(joints[SEGMENT_JOINT_BONE[s]]) * MM_TO_M
@@ -364,6 +374,8 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
 
     children = {s: [c for c in SEGMENTS if SEGMENT_PARENT[c] == s] for s in SEGMENTS}
     lines = [f"<mujoco model={quoteattr(name)}>",
+             f"  <!-- joint ranges (radians, from the anatomical zero; each hinge's ref is this body's pose): "
+             f"{LIMITS_SOURCE} -->",
              '  <compiler angle="radian" inertiafromgeom="false"/>',
              '  <option gravity="0 0 -9.81"/>',
              "  <worldbody>"]
@@ -379,7 +391,9 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
         if SEGMENT_PARENT[s] is None:
             lines.append(f'{pad}  <freejoint name="root"/>')
         else:
-            lines.append(f'{pad}  <joint name="{s}_joint" type="ball" pos="0 0 0"/>')
+            for h in hinges[s]:
+                lines.append(f'{pad}  <joint name="{h["name"]}" type="hinge" pos="0 0 0" axis="{fmt(h["axis"])}" '
+                             f'limited="true" range="{fmt(h["range"])}" ref="{h["ref"]:.6g}"/>')
         lines.append(f'{pad}  <inertial pos="{fmt(com)}" mass="{e["mass_kg"]:.9g}" fullinertia="{fmt(full)}"/>')
         end = np.asarray(joints[SEGMENT_END_BONE[s]]) * MM_TO_M - o
         length = max(float(np.linalg.norm(end)), 1e-3)

@@ -138,10 +138,11 @@ def body_inertia(body_id: str, density: str = Density, unit: Unit = "mm", s: Ses
                        **errors(404, 409, 410, 422)})
 def body_inertia_mjcf(body_id: str, request: Request, density: str = Density, s: Session = Depends(db_session),
                       blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
-    """The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
-    the joint centres) with their masses and full inertia tensors; metres, Z up."""
+    """The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free; at each joint centre
+    one limited hinge per anatomical motion, AAOS ranges of motion) with their masses and full inertia
+    tensors; metres, Z up."""
     body = service.get_body(s, body_id, t)
-    etag = derived_etag("mjcf", body.mesh_key, density) if body.mesh_key else None
+    etag = derived_etag("mjcf", "hinges-aaos", body.mesh_key, density) if body.mesh_key else None
     if etag and not_modified(request, etag):
         return not_modified_response(etag, "private, no-cache")
     xml = inertia_service.mjcf(body, density, blobs)
