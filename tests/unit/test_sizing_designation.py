@@ -100,3 +100,17 @@ def test_the_api_chart_json_carries_the_designations_and_takes_its_own_output_ba
     assert bad.status_code == 422 and bad.json()["code"] == "invalid_input" and "designation_dims" in bad.json()["detail"]
     spec = c.get(f"/api/v1/size-charts/{out['id']}/spec.csv", params={"delimiter": ";"}).text
     assert "EN 13402-3;Size designation (Chest girth-Waist girth-Hip girth);;cm;;;;92-68-96;96-72-100" in spec
+
+
+def test_the_json_file_export_carries_them_and_reads_back_equal(tmp_path):
+    from bodyatlas.sizing.io import read_chart, write_chart
+
+    import json
+
+    chart = chart_from_dict(DRESS)
+    p = write_chart(chart, tmp_path / "dress.json", unit="in")
+    data = json.loads(p.read_text())
+    assert data["designation_dims"] == ["chest_girth", "waist_girth", "hip_girth"]
+    assert [s["designation"] for s in data["sizes"]] == ["92-68-96", "96-72-100"]  # cm, whatever the unit
+    again = read_chart(p)
+    assert size_designations(again) == size_designations(chart) and designation_dims(again) == designation_dims(chart)

@@ -75,3 +75,12 @@ def size_designations(chart) -> list[str | None]:
     if values.shape[1] == 0:
         return [None] * len(chart.sizes)
     return ["-".join(str(int(v)) for v in row) for row in values]
+
+
+def with_designations(spec: dict, chart) -> dict:
+    """The chart JSON `spec` (chart_to_dict's) with the additive EN 13402-3 fields: `designation` on every size
+    and `designation_dims` (empty, and every designation None, for a chart with no control dims)."""
+    designations = size_designations(chart)
+    out = {**spec, "sizes": [{**s, "designation": d} for s, d in zip(spec["sizes"], designations)],
+           "designation_dims": designation_dims(chart) if designations[:1] != [None] else []}
+    return out

@@ -123,7 +123,10 @@ def write_chart(chart: SizeChart, path, unit: str | None = None) -> Path:
     elif p.suffix.lower() == ".csv":
         p.write_text(chart_to_csv(chart, unit), encoding="utf-8")
     else:
-        p.write_text(json.dumps(chart_to_dict(chart, unit), indent=2) + "\n", encoding="utf-8")
+        from bodyatlas.sizing.designation import with_designations  # the EN 13402-3 fields, additive
+
+        p.write_text(json.dumps(with_designations(chart_to_dict(chart, unit), chart), indent=2) + "\n",
+                     encoding="utf-8")
     return p
 
 

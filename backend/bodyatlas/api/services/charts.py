@@ -19,7 +19,7 @@ from bodyatlas.api.services.datasets import get_dataset
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
 from bodyatlas.jobs import (curve_population, measured_population, measured_values, new_chart_job,
                             queue_chart_optimisation, queue_size_curve)
-from bodyatlas.sizing.designation import designation_dims, size_designations
+from bodyatlas.sizing.designation import with_designations
 from bodyatlas.sizing.evaluate import evaluate_chart
 from bodyatlas.sizing.grading import grading_table
 from bodyatlas.sizing.io import BUILTIN_CHARTS, builtin_chart, chart_from_csv, chart_from_dict, chart_to_csv
@@ -43,12 +43,8 @@ def chart_out(chart_id: str, chart, row: SizeChartRow | None = None) -> SizeChar
         width = {d: round(float(w), 4) for d, w in chart.effective_width.items()}
     except Exception:  # noqa: BLE001 - a display extra, never a reason to fail
         width = None
-    spec = chart.to_dict()
-    designations = size_designations(chart)  # EN 13402-3, additive to the JSON contract
-    for size, designation in zip(spec["sizes"], designations):
-        size["designation"] = designation
+    spec = with_designations(chart.to_dict(), chart)  # EN 13402-3, additive to the JSON contract
     return SizeChartOut(id=chart_id, builtin=row is None, **spec,
-                        designation_dims=designation_dims(chart) if designations[:1] != [None] else [],
                         effective_width={"unit": chart.unit, **width} if width else None,
                         dataset_id=row.dataset_id if row else None, version=row.version if row else 1,
                         created_at=row.created_at if row else None, updated_at=row.updated_at if row else None)
