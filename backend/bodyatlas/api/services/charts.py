@@ -19,6 +19,7 @@ from bodyatlas.api.services.datasets import get_dataset
 from bodyatlas.body.names import CANONICAL_MEASUREMENTS
 from bodyatlas.jobs import (curve_population, measured_population, measured_values, new_chart_job,
                             queue_chart_optimisation, queue_size_curve)
+from bodyatlas.sizing.designation import with_designations
 from bodyatlas.sizing.evaluate import evaluate_chart
 from bodyatlas.sizing.grading import grading_table
 from bodyatlas.sizing.io import BUILTIN_CHARTS, builtin_chart, chart_from_csv, chart_from_dict, chart_to_csv
@@ -42,7 +43,8 @@ def chart_out(chart_id: str, chart, row: SizeChartRow | None = None) -> SizeChar
         width = {d: round(float(w), 4) for d, w in chart.effective_width.items()}
     except Exception:  # noqa: BLE001 - a display extra, never a reason to fail
         width = None
-    return SizeChartOut(id=chart_id, builtin=row is None, **chart.to_dict(),
+    spec = with_designations(chart.to_dict(), chart)  # EN 13402-3, additive to the JSON contract
+    return SizeChartOut(id=chart_id, builtin=row is None, **spec,
                         effective_width={"unit": chart.unit, **width} if width else None,
                         dataset_id=row.dataset_id if row else None, version=row.version if row else 1,
                         created_at=row.created_at if row else None, updated_at=row.updated_at if row else None)
@@ -93,9 +95,10 @@ def _forget(chart_id: str) -> None:
         _cache.pop(chart_id, None)
 
 
-def list_charts(s: Session, limit: int, offset: int, tenant: Tenant) -> tuple[list[SizeChartOut], int]:
-    builtins = [chart_out(n, builtin_chart(n)) for n in builtin_names()]
-    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0, tenant=tenant)
+def list_charts(s: Session, limit: int, offset: int, tenant: Tenant,
+                updated_since=None) -> tuple[list[SizeChartOut], int]:
+    builtins = [] if updated_since is not None else [chart_out(n, builtin_chart(n)) for n in builtin_names()]
+    rows, total = SizeChartRepository(s).page(limit=10**6, offset=0, tenant=tenant, updated_since=updated_since)
     stored = [chart_out(r.id, chart_from_dict(r.spec), r) for r in rows]
     everything = builtins + stored
     return everything[offset: offset + limit], len(everything)
