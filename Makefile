@@ -45,8 +45,10 @@ run: install
 chromium:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
 
+# Two test processes, a file each at a time (a module's services and their order stay together).
+TEST_PROCESSES ?= 2
 test: install chromium
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n $(TEST_PROCESSES) --dist loadfile
 
 # Known vulnerabilities of the locked dependencies. Exit 2 (and says so) when the vulnerability
 # service could not audit every package: that is not a pass.
