@@ -36,6 +36,7 @@ TASK_OF_STAGE = {
 ANALYSIS_TASK = "bodyatlas.heavy.analysis"
 OPTIMIZE_CHART_TASK = "bodyatlas.light.optimize_chart"
 SIZE_CURVE_TASK = "bodyatlas.light.size_curve"
+FIT_MODELS_TASK = "bodyatlas.heavy.fit_models"  # reads every fitting body's mesh
 DEMO_BODY_TASK = "bodyatlas.heavy.generate_demo_body"
 
 
@@ -134,6 +135,14 @@ def curve_population(s: Session, request: dict):
     return ids, X, market_weights(values, market)
 
 
+def meshed_population(s: Session, dataset_id: str, dims, gender: str | None = None):
+    """(bodies, (n, len(dims)) mm matrix) of a dataset's measured bodies that have a mesh (a fit model's people)."""
+    rows = [b for b in _measured_bodies(s, dataset_id, dims, gender) if b.mesh_key]
+    if not rows:
+        raise Conflict(f"dataset {dataset_id} has no measured bodies with a mesh yet: a fit model averages meshes")
+    return rows, np.array([[float(b.measurements[d]) for d in dims] for b in rows])
+
+
 def _measured_bodies(s: Session, dataset_id: str, dims, gender: str | None):
     q = select(Body).where(Body.dataset_id == dataset_id, Body.measurements.is_not(None),
                            Body.source.in_(("scan", "row", "demo"))).order_by(Body.created_at, Body.id)
@@ -169,6 +178,11 @@ def queue_chart_optimisation(job_id: str, request: dict) -> None:
 
 def queue_size_curve(job_id: str, request: dict) -> None:
     _publish_or_fail(job_id, lambda: celery_app.signature(SIZE_CURVE_TASK, args=[job_id, request])
+                     .apply_async(task_id=job_id))
+
+
+def queue_fit_models(job_id: str, request: dict) -> None:
+    _publish_or_fail(job_id, lambda: celery_app.signature(FIT_MODELS_TASK, args=[job_id, request])
                      .apply_async(task_id=job_id))
 
 

@@ -30,9 +30,11 @@ BODIES = {
     ("GET", "/api/v1/size-charts/{chart_id}/grading"): {"params": {"dataset_id": "0" * 32}},
     ("POST", "/api/v1/size-charts/{chart_id}/recommend"): {"json": {"measurements": {"chest_girth": 32},
                                                                     "unit": "in"}},
+    ("POST", "/api/v1/fit-models"): {"json": {"chart_id": "brand-b", "dataset_id": "0" * 32}},
 }
 LOOKS_UP_AN_ID_IN_ITS_BODY = {("POST", "/api/v1/size-charts/optimize"),  # dataset_id
-                              ("POST", "/api/v1/size-charts/curve")}
+                              ("POST", "/api/v1/size-charts/curve"),
+                              ("POST", "/api/v1/fit-models")}  # chart_id, dataset_id
 READS_BLOBS = ("/mesh.", "/spectrum", "/inertia", "/measurement-loops")
 OPEN = ("/api/v1/health", "/api/v1/health/ready", "/api/v1/problems", "/api/v1/problems/{code}")
 
@@ -45,7 +47,7 @@ def _operations(app):
 def _url(path):  # made-up ids: no such dataset, body, job, analysis or chart; `nope` is no mesh format
     return (path.replace("{fmt}", "nope" if path.startswith("/api/v1/template") else "ply")
             .replace("{dataset_id}", "0" * 32).replace("{body_id}", "0" * 32).replace("{job_id}", "0" * 32)
-            .replace("{analysis_id}", "0" * 32).replace("{chart_id}", "0" * 32).replace("{code}", "nope"))
+            .replace("{analysis_id}", "0" * 32).replace("{chart_id}", "0" * 32).replace("{code}", "nope").replace("{label}", "M"))
 
 
 def _send(client, method, path, **extra):

@@ -29,8 +29,8 @@ from bodyatlas.api.idempotency import Idempotency
 from bodyatlas.api.limits import BodySizeLimit, CrossSiteGuard, RateLimit, RequestTimeout
 from bodyatlas.api.problems import PROBLEM_JSON, ProblemTrustedHost, problem_response
 from bodyatlas.api.routes import API_PREFIX, ValidationErrorOut  # noqa: F401 - documented by the routes
-from bodyatlas.api.routes import (analyses, bodies, datasets, health, jobs, problems, size_charts, template, uploads,
-                                  webhooks)
+from bodyatlas.api.routes import (analyses, bodies, datasets, fit_models, health, jobs, problems, size_charts,
+                                  template, uploads, webhooks)
 from bodyatlas.api.metrics import Metrics, RequestContext
 from bodyatlas.api.metrics import router as metrics_router
 from bodyatlas.api.services import ServiceError
@@ -95,7 +95,7 @@ def jsonable_errors(exc: RequestValidationError) -> list:
 
 
 ROUTERS = (health.router, problems.router, template.router, datasets.router, uploads.router, bodies.router, jobs.router,
-           analyses.router, size_charts.router, webhooks.router)
+           analyses.router, size_charts.router, fit_models.router, webhooks.router)
 OPEN_ROUTERS = 2
 
 

@@ -25,6 +25,20 @@ GRADING = {"chart_id": "brand-a", "dataset_id": _DS, "unit": "mm", "n_bodies": 4
            "n": {"S": 0, "M": 2, "L": 1},
            "measurements": {"chest_girth": {"mean": [None, 960.0, 1020.0], "sd": [None, 28.3, None],
                                             "grade": [None, None, 60.0]}}}
+_JOB = "3e4d5c6b7a8f49e0b1c2d3e4f5a6b7c8"
+FIT_MODELS = {"id": _JOB, "state": "SUCCESS", "progress": 1.0, "message": "done", "error": None,
+              "chart_id": "brand-b", "dataset_id": _DS, "chart": "brand-b", "unit": "in",
+              "dims": ["chest_girth", "waist_girth"], "rule": "allowance", "gender": "male", "n_bodies": 6,
+              "n_fitted": 4,
+              "sizes": [{"label": "L", "ranges": {"chest_girth": [42, 44], "waist_girth": [36, 38]}, "n": 3,
+                         "representative_body_id": _BODY, "medoid_body_id": "8a7b6c5d4e3f41029e8d7c6b5a4f3e2d",
+                         "measurements": {"chest_girth": 1098.4, "waist_girth": 941.2, "stature": 1761.0},
+                         "medoid_measurements": {"chest_girth": 1101.0, "waist_girth": 950.3, "stature": 1755.2},
+                         "members_mean": {"chest_girth": 1103.1, "waist_girth": 947.0, "stature": 1760.8},
+                         "inside": {"chest_girth": True, "waist_girth": True},
+                         "body_ids": [_BODY],
+                         "glb": f"/api/v1/fit-models/{_JOB}/sizes/L/mesh.glb"},
+                        {"label": "XS", "ranges": {"chest_girth": [30, 32], "waist_girth": [24, 26]}, "n": 0}]}
 REPORT = {"requested": {"waist_girth": 50.0}, "original": {"waist_girth": 781.0}, "target": {"waist_girth": 831.0},
           "achieved": {"waist_girth": 829.6}, "change": {"waist_girth": 48.6}, "iterations": 3}  # an enriched body's
 TEMPLATE = {"n_vertices": 13718, "n_faces": 27420, "n_bones": 104, "components": [13348, 226, 72, 72]}

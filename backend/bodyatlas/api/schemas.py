@@ -105,7 +105,8 @@ class ProblemKind(BaseModel):
 class JobOut(BaseModel):
     model_config = ConfigDict(from_attributes=True, json_schema_extra={"examples": [JOB_EXAMPLE]})
     id: str
-    kind: str = Field(description="body_pipeline | analysis | optimize_chart | size_curve | enrich | generate_demo_body")
+    kind: str = Field(description="body_pipeline | analysis | optimize_chart | size_curve | fit_models | enrich | "
+                               "generate_demo_body")
     state: str = Field(description="PENDING | STARTED | SUCCESS | FAILURE | REVOKED")
     progress: float = Field(ge=0, le=1)
     stage: str | None = Field(default=None, description="current stage: fit | synthesise | measure | spectrum | ...")
@@ -498,6 +499,15 @@ class SizeChartOut(BaseModel):
 class EvaluateRequest(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
         {"dataset_id": _DS, "strict": False, "gender": "female"}]})
+    dataset_id: str
+    strict: bool = Field(default=False, description="strict rule: no allowance")
+    gender: Literal["male", "female"] | None = None
+
+
+class FitModelsRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"chart_id": "brand-b", "dataset_id": _DS, "gender": "male", "strict": False}]})
+    chart_id: str = Field(min_length=1, max_length=64, description="a built-in chart (brand-a, brand-b) or a stored one")
     dataset_id: str
     strict: bool = Field(default=False, description="strict rule: no allowance")
     gender: Literal["male", "female"] | None = None

@@ -47,13 +47,13 @@ def grading_table(chart: SizeChart, values: dict, strict: bool = False) -> dict:
 
 
 def size_fit_models(chart: SizeChart, X_mm, load_vertices: Callable[[int], np.ndarray], ids=None,
-                    progress=None) -> dict:
+                    progress=None, strict: bool = False) -> dict:
     """{label: {"average": (V, 3), "medoid": index, "members": indices}} for every size with people.
 
     `X_mm` (n, len(chart.dims)) are the bodies' measurements, `load_vertices(i)` body i's vertices.
     """
     X = np.asarray(X_mm, float)
-    assign = chart.assign(X)
+    assign = chart.assign(X, strict=strict)
     people = np.flatnonzero(assign >= 0)
     if len(people) == 0:
         raise InputError(f"nobody in the dataset fits chart {chart.name!r}: there is no fit model to build")
@@ -66,3 +66,11 @@ def size_fit_models(chart: SizeChart, X_mm, load_vertices: Callable[[int], np.nd
         if ids is not None:
             rep["medoid_id"] = str(ids[rep["medoid"]])
     return reps
+
+
+def inside_ranges(chart: SizeChart, label: str, values_mm: dict, strict: bool = False) -> dict:
+    """{dim: whether values_mm[dim] lies in the size's bracket [min - allowance, max] (strict: [min, max]), mm}."""
+    k = chart.labels.index(label)
+    lo, hi = chart.bounds_mm(strict)
+    return {d: bool(lo[k, j] - 1e-6 <= float(values_mm[d]) <= hi[k, j] + 1e-6) if d in values_mm else False
+            for j, d in enumerate(chart.dims)}

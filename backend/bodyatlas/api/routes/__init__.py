@@ -22,7 +22,7 @@ MESH_FORMAT = Path(description="glb (Y up, m, feet on the floor), ply or obj (Z 
 BODY_STATE = Query(None, json_schema_extra={"enum": ["PENDING", "RUNNING", "SUCCESS", "FAILURE", "CANCELLED"]})
 BODY_SOURCE = Query(None, json_schema_extra={"enum": ["demo", "scan", "row", "enriched", "representative"]})
 JOB_STATE = Query(None, json_schema_extra={"enum": ["PENDING", "STARTED", "SUCCESS", "FAILURE", "REVOKED"]})
-JOB_KIND = Query(None, json_schema_extra={"enum": ["body_pipeline", "analysis", "optimize_chart", "size_curve",
+JOB_KIND = Query(None, json_schema_extra={"enum": ["body_pipeline", "analysis", "optimize_chart", "size_curve", "fit_models",
                                                     "enrich", "generate_demo_body"]})
 
 

@@ -99,14 +99,20 @@ def body_mesh(body_id: str, request: Request, fmt: str = MESH_FORMAT,
     shows them as `gltf.scene.userData`. The first such request computes the inertia
     (about a second); without `inertia` the GLB is as fast as before.
     """
-    body = service.get_body(s, body_id, t)
+    return mesh_response(request, service.get_body(s, body_id, t), fmt, blobs, options,
+                         density=density if inertia else None)
+
+
+def mesh_response(request: Request, body, fmt: str, blobs: FolderBlobStore, options: ExportOptions | None,
+                  density: str | None = None, filename: str | None = None) -> Response:
+    """A body's mesh download with its ETag (304 when If-None-Match names it); the fit models' too."""
     cache = "private, max-age=3600"
     # the stored mesh's SHA-256 key and what the export does to it decide the bytes: 304 without building them
-    etag = derived_etag("mesh", body.mesh_key, fmt, options, density if inertia else None) if body.mesh_key else None
+    etag = derived_etag("mesh", body.mesh_key, fmt, options, density) if body.mesh_key else None
     if etag and not_modified(request, etag):
         return not_modified_response(etag, cache)
-    data = service.mesh_bytes(body, fmt, blobs, inertia_density=density if inertia else None, options=options)
-    headers = {"Content-Disposition": f'attachment; filename="{body_id}.{fmt}"', "Cache-Control": cache}
+    data = service.mesh_bytes(body, fmt, blobs, inertia_density=density, options=options)
+    headers = {"Content-Disposition": f'attachment; filename="{filename or body.id}.{fmt}"', "Cache-Control": cache}
     if etag:
         headers["ETag"] = etag
     return Response(data, media_type=MEDIA_TYPES[fmt], headers=headers)

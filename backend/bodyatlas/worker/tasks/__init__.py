@@ -21,7 +21,7 @@ starts, not in a job.
     measuring.py  measure
     spectra.py    spectrum (one solver per worker process)
     analysis.py   the per-dataset analysis
-    sizing.py     chart optimisation, the coverage-sizes curve
+    sizing.py     chart optimisation, the coverage-sizes curve, the fit model of each size
 """
 
 from bodyatlas.worker.tasks.base import (BodyAtlasTask, DeliveriesExhausted, in_flight, public_error,  # noqa: F401
@@ -31,5 +31,5 @@ from bodyatlas.worker.tasks.fitting import (_fit, _synthesise, enrich_body, fit_
 from bodyatlas.worker.tasks.measuring import _measure, measure_body  # noqa: F401
 from bodyatlas.worker.tasks.spectra import _SPECTRUM_SOLVERS, _spectrum, spectrum_body, spectrum_of  # noqa: F401
 from bodyatlas.worker.tasks.analysis import run_analysis  # noqa: F401
-from bodyatlas.worker.tasks.sizing import optimize_chart, size_curve  # noqa: F401
+from bodyatlas.worker.tasks.sizing import fit_models, optimize_chart, size_curve  # noqa: F401
 from bodyatlas.worker.context import store_mesh  # noqa: F401

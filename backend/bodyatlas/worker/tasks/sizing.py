@@ -1,17 +1,23 @@
-"""The size-chart tasks over a dataset's measurements: optimise a chart, the coverage-sizes curve."""
+"""The size-chart tasks over a dataset's measurements: optimise a chart, the coverage-sizes curve, the fit
+model of each size (its people's vertex-mean body, stored and measured, and their medoid)."""
 
 from __future__ import annotations
 
 import time
 
-from bodyatlas.jobs import curve_population, measured_population
+import numpy as np
+
+from bodyatlas.body.measurements import measure
+from bodyatlas.jobs import curve_population, measured_population, meshed_population
+from bodyatlas.sizing.grading import inside_ranges, size_fit_models
+from bodyatlas.sizing.io import chart_from_dict
 from bodyatlas.sizing.curve import coverage_curve
 from bodyatlas.sizing.optimize import optimize_chart as optimise
-from bodyatlas.store.models import SizeChartRow
-from bodyatlas.store.repositories import JobRepository
+from bodyatlas.store.models import Body, SizeChartRow
+from bodyatlas.store.repositories import BodyRepository, JobRepository
 from bodyatlas.units import MM_PER_UNIT
 from bodyatlas.worker.app import celery_app
-from bodyatlas.worker.context import jsonable, store
+from bodyatlas.worker.context import body_vertices, jsonable, store, store_mesh
 from bodyatlas.worker.tasks.base import BodyAtlasTask, run_dataset_job
 
 CURVE_HOLDOUT = 0.3
@@ -70,3 +76,65 @@ def _optimize(task, job, job_id: str, request: dict) -> dict:
         JobRepository(s).update(job_id, state="SUCCESS", progress=1.0, stage="done", message="done",
                                 chart_id=job_id, result={"chart_id": job_id, "n": len(ids)})
     return {"chart_id": job_id}
+
+
+@celery_app.task(name="bodyatlas.heavy.fit_models", base=BodyAtlasTask, bind=True, stage="fit_models")
+def fit_models(self, job_id: str, request: dict) -> dict:
+    """The fit model of each size of a chart on a dataset: stored as representative bodies; rows in the job's result."""
+    return run_dataset_job(self, job_id, "fit_models", _fit_models, request)
+
+
+def _fit_models(task, job, job_id: str, request: dict) -> dict:
+    chart = chart_from_dict(request["chart"])
+    strict = bool(request.get("strict"))
+    with store() as s:
+        bodies, X = meshed_population(s, request["dataset_id"], chart.dims, request.get("gender"))
+    n, seen = len(bodies), [0]
+
+    def counted(_one):
+        seen[0] += 1
+        if seen[0] % 25 == 0 or seen[0] == n:
+            job.progress(0.1 + 0.7 * seen[0] / n, f"averaging the bodies of each size: {seen[0]} of {n}")
+
+    job.progress(0.1, f"{chart.name}: {n} bodies with a mesh")
+    t0 = time.perf_counter()
+    reps = size_fit_models(chart, X, lambda i: body_vertices(bodies[i]), ids=[b.id for b in bodies],
+                           progress=counted, strict=strict)
+    job.progress(0.85, "measuring the fit models")
+    sizes, new_bodies = [], []
+    for k, size in enumerate(chart.sizes):
+        rep = reps.get(size.label)
+        row = {"label": size.label, "ranges": {d: list(size.ranges[d]) for d in chart.dims},
+               "n": 0 if rep is None else len(rep["members"])}
+        if rep is not None:
+            measured = {m: round(float(v), 2) for m, v in measure(rep["average"]).items()}
+            members = [bodies[i] for i in rep["members"]]
+            medoid = bodies[rep["medoid"]]
+            body = Body(dataset_id=request["dataset_id"], source="representative", parent_id=job_id,
+                        name=f"{chart.name} size {size.label}", state="SUCCESS", stage="done",
+                        gender=request.get("gender"), mesh_key=store_mesh(rep["average"]), measurements=measured)
+            new_bodies.append(body)
+            common = [m for m in measured if all(m in (b.measurements or {}) for b in members)]
+            row.update(body=body, medoid_body_id=medoid.id, measurements=measured,
+                       medoid_measurements={m: round(float(v), 2) for m, v in (medoid.measurements or {}).items()},
+                       members_mean={m: round(float(np.mean([b.measurements[m] for b in members])), 2) for m in common},
+                       inside=inside_ranges(chart, size.label, measured, strict),
+                       body_ids=[b.id for b in members])
+        sizes.append(row)
+    seconds = time.perf_counter() - t0
+    with store() as s:  # one short write: idempotent on a rerun of the job
+        BodyRepository(s).delete_representatives(request["dataset_id"], job_id)
+        s.add_all(new_bodies)
+        s.commit()
+    for row in sizes:
+        if "body" in row:
+            row["representative_body_id"] = row.pop("body").id
+    result = {"chart_id": request["chart_id"], "chart": chart.name, "dataset_id": request["dataset_id"],
+              "unit": chart.unit, "dims": chart.dims, "rule": "strict" if strict else "allowance",
+              "gender": request.get("gender"), "n_bodies": n,
+              "n_fitted": int(sum(r["n"] for r in sizes)), "sizes": sizes}
+    with store() as s:
+        JobRepository(s).add_timing(job_id, "fit_models", seconds)
+        JobRepository(s).update(job_id, state="SUCCESS", progress=1.0, stage="done", message="done",
+                                result=jsonable(result))
+    return {"job_id": job_id, "ok": True}
