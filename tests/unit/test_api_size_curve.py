@@ -115,6 +115,51 @@ def test_the_grading_table_counts_each_size_and_grades_every_measurement(client)
     assert client.get(f"/api/v1/size-charts/{cid}/grading").status_code == 422
 
 
+def test_the_grading_table_is_exported_as_csv_and_as_the_xlsx_workbooks_second_sheet(client):
+    import csv
+    import io
+
+    from openpyxl import load_workbook
+
+    X = _population(80)
+    ds = _dataset_with_bodies(client, X)
+    chart = {"name": "two", "unit": "cm", "dims": ["chest_girth"],
+             "sizes": [{"label": "S", "ranges": {"chest_girth": [80, 99.9999]}},
+                       {"label": "L", "ranges": {"chest_girth": [100, 130]}}]}
+    cid = client.post("/api/v1/size-charts", json=chart).json()["id"]
+    g = client.get(f"/api/v1/size-charts/{cid}/grading", params={"dataset_id": ds}).json()
+    small, large = (X[:, 0] >= 800) & (X[:, 0] < 1000), (X[:, 0] >= 1000) & (X[:, 0] <= 1300)
+
+    def check(rows, number):
+        head = next(i for i, r in enumerate(rows) if r and r[0] == "Measurement")
+        assert rows[head][:5] == ["Measurement", "Statistic", "Unit", "S", "L"]
+        table = {(r[0], r[1]): r[3:5] for r in rows[head + 1:] if r and r[0]}
+        assert [int(number(v)) for v in table[("People", "n")]] == [int(small.sum()), int(large.sum())]
+        mean, sd, grade = (table[("Stature", k)] for k in ("mean", "sd", "grade"))
+        assert [number(v) for v in mean] == pytest.approx([X[small, 2].mean() / 10, X[large, 2].mean() / 10], abs=1e-3)
+        assert number(sd[0]) == pytest.approx(X[small, 2].std(ddof=1) / 10, abs=1e-3)
+        assert grade[0] in ("", None)
+        assert number(grade[1]) == pytest.approx((X[large, 2].mean() - X[small, 2].mean()) / 10, abs=1e-3)
+        assert number(mean[1]) == pytest.approx(g["measurements"]["stature"]["mean"][1] / 10, abs=1e-3)
+
+    r = client.get(f"/api/v1/size-charts/{cid}/grading.csv", params={"dataset_id": ds, "delimiter": ";",
+                                                                      "decimal": ","})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv"), r.text
+    check(list(csv.reader(io.StringIO(r.text), delimiter=";")), lambda v: float(str(v).replace(",", ".")))
+    r = client.get(f"/api/v1/size-charts/{cid}/chart.xlsx", params={"dataset_id": ds})
+    assert r.status_code == 200
+    wb = load_workbook(io.BytesIO(r.content), data_only=True)
+    assert wb.sheetnames == ["Spec", "Grading"]
+    check([list(row) for row in wb["Grading"].iter_rows(values_only=True)], float)
+    # the workbook still imports as the chart (its Spec sheet)
+    back = client.post("/api/v1/size-charts/import", content=r.content, params={"format": "xlsx"})
+    assert back.status_code == 201 and back.json()["sizes"] == client.get(f"/api/v1/size-charts/{cid}").json()["sizes"]
+    plain = client.get(f"/api/v1/size-charts/{cid}/chart.xlsx")
+    assert load_workbook(io.BytesIO(plain.content)).sheetnames == ["Spec"]
+    assert client.get(f"/api/v1/size-charts/{cid}/grading.csv", params={"dataset_id": "0" * 32}).status_code == 404
+    assert client.get(f"/api/v1/size-charts/{cid}/chart.xlsx", params={"dataset_id": "0" * 32}).status_code == 404
+
+
 def test_a_curve_the_broker_cannot_take_is_a_503_and_its_job_ends(app_with, monkeypatch):
     from bodyatlas.worker.app import celery_app
 

@@ -28,6 +28,7 @@ BODIES = {
                                                         "width": [40]}},
     ("POST", "/api/v1/size-charts/curve"): {"json": {"dataset_id": "0" * 32, "dims": ["chest_girth"], "width": [4]}},
     ("GET", "/api/v1/size-charts/{chart_id}/grading"): {"params": {"dataset_id": "0" * 32}},
+    ("GET", "/api/v1/size-charts/{chart_id}/grading.csv"): {"params": {"dataset_id": "0" * 32}},
     ("POST", "/api/v1/size-charts/{chart_id}/recommend"): {"json": {"measurements": {"chest_girth": 32},
                                                                     "unit": "in"}},
     ("POST", "/api/v1/fit-models"): {"json": {"chart_id": "brand-b", "dataset_id": "0" * 32}},

@@ -39,6 +39,9 @@ FIT_MODELS = {"id": _JOB, "state": "SUCCESS", "progress": 1.0, "message": "done"
                          "body_ids": [_BODY],
                          "glb": f"/api/v1/fit-models/{_JOB}/sizes/L/mesh.glb"},
                         {"label": "XS", "ranges": {"chest_girth": [30, 32], "waist_girth": [24, 26]}, "n": 0}]}
+GRADING_CSV = (f"Chart,brand-a\nUnit,in\nDataset,{_DS}\nBodies,4\n\nMeasurement,Statistic,Unit,S,M,L\n"
+               "People,n,,0,2,1\nChest girth,mean,in,,37.7953,40.1575\nChest girth,sd,in,,1.1142,\n"
+               "Chest girth,grade,in,,,2.3622\n")
 REPORT = {"requested": {"waist_girth": 50.0}, "original": {"waist_girth": 781.0}, "target": {"waist_girth": 831.0},
           "achieved": {"waist_girth": 829.6}, "change": {"waist_girth": 48.6}, "iterations": 3}  # an enriched body's
 TEMPLATE = {"n_vertices": 13718, "n_faces": 27420, "n_bones": 104, "components": [13348, 226, 72, 72]}

@@ -434,6 +434,44 @@ def chart_to_rows(chart: SizeChart, unit: str | None = None, layout: str = "valu
     return out
 
 
+GRADING_HEADER = ["Measurement", "Statistic", "Unit"]  # no "POM" word: an import reads the Spec sheet
+
+
+def grading_rows(g: dict, unit: str, chart_name: str = "") -> list[list]:
+    """A grading table (`sizing.grading.grading_table`, mm) as spec-sheet rows in `unit`: the people per size,
+    then per measurement its mean, SD and grade (the step from the size before) per size; empty cells for None."""
+    u = check_unit(unit)
+    f, nd = MM_PER_UNIT[u], _DECIMALS[u]
+
+    def r(x):
+        return "" if x is None else round(float(x) / f, nd)
+
+    sizes = list(g["sizes"])
+    out = [["Chart", csv_text(" ".join(str(chart_name or g.get("chart_id", "")).split()))], ["Unit", u]]
+    if g.get("dataset_id"):
+        out.append(["Dataset", csv_text(str(g["dataset_id"]))])
+    if g.get("n_bodies") is not None:
+        out.append(["Bodies", int(g["n_bodies"])])
+    out.append([])
+    out.append(GRADING_HEADER + [csv_text(lab) for lab in sizes])
+    out.append(["People", "n", ""] + [int(g["n"].get(lab, 0)) for lab in sizes])
+    for m, t in g["measurements"].items():
+        label = pom_label(m)
+        for stat in ("mean", "sd", "grade"):
+            out.append([label, stat, u] + [r(x) for x in t[stat]])
+    return out
+
+
+def grading_to_csv(g: dict, unit: str, chart_name: str = "", delimiter: str = ",", decimal: str = ".") -> str:
+    """The grading table as CSV (`grading_rows`), with the delimiter and decimal mark asked for."""
+    delim, dec = _delimiter(delimiter), _decimal(decimal)
+    buf = io.StringIO()
+    w = csv.writer(buf, delimiter=delim, lineterminator="\n")
+    for row in grading_rows(g, unit, chart_name):
+        w.writerow([format_number(c, dec) if isinstance(c, float) else c for c in row])
+    return buf.getvalue()
+
+
 def _point_matches(p, lo, hi, a, nd) -> bool:
     """Whether the chart's brackets are still those of its recorded points (up to the JSON contract's
     rounding to `nd` decimals, which a stored chart went through)."""
@@ -491,8 +529,10 @@ def _decimal(m: str) -> str:
 
 
 # ------------------------------------------------------------------------- XLSX
-def chart_to_xlsx(chart: SizeChart, unit: str | None = None, layout: str = "values") -> bytes:
-    """The chart as an XLSX workbook: one worksheet "Spec" in the spec-sheet layout (numbers as numbers)."""
+def chart_to_xlsx(chart: SizeChart, unit: str | None = None, layout: str = "values",
+                  grading: dict | None = None) -> bytes:
+    """The chart as an XLSX workbook: a worksheet "Spec" in the spec-sheet layout (numbers as numbers) and,
+    with `grading` (`sizing.grading.grading_table` on a population), a worksheet "Grading" (`grading_rows`)."""
     from openpyxl import Workbook
     from openpyxl.styles import Font
 
@@ -507,6 +547,16 @@ def chart_to_xlsx(chart: SizeChart, unit: str | None = None, layout: str = "valu
         c.font = Font(bold=True)
     ws.column_dimensions["B"].width = 22
     ws.freeze_panes = ws.cell(row=header_row + 1, column=len(HEADER) + 1)
+    if grading is not None:
+        gs = wb.create_sheet("Grading")
+        rows = grading_rows(grading, unit or chart.unit, chart.name)
+        for row in rows:
+            gs.append(row)
+        head = next(i for i, r in enumerate(rows, 1) if r[:1] == [GRADING_HEADER[0]])
+        for c in gs[head]:
+            c.font = Font(bold=True)
+        gs.column_dimensions["A"].width = 22
+        gs.freeze_panes = gs.cell(row=head + 1, column=len(GRADING_HEADER) + 1)
     buf = io.BytesIO()
     wb.save(buf)
     return buf.getvalue()

@@ -90,12 +90,27 @@ def get_chart_spec_csv(chart_id: str, unit: Unit | None = None, delimiter: Liter
 
 
 @router.get("/{chart_id}/chart.xlsx", response_class=Response,
-            responses={200: {"content": {XLSX_MEDIA_TYPE: {}}}, **errors(404, 422)})
+            responses={200: {"content": {XLSX_MEDIA_TYPE: {}}}, **errors(404, 409, 422)})
 def get_chart_xlsx(chart_id: str, unit: Unit | None = None, layout: Literal["values", "grades"] = "values",
+                   dataset_id: str | None = Query(None, description="add a Grading worksheet: the chart's grading "
+                                                                      "table on this dataset's measured bodies"),
                    s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
-    """The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers)."""
-    return Response(service.chart_xlsx(s, chart_id, unit, layout, t), media_type=XLSX_MEDIA_TYPE,
+    """The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers); with `dataset_id`, a second
+    worksheet "Grading": per size the people and each measurement's mean, SD and grade on that dataset."""
+    return Response(service.chart_xlsx(s, chart_id, unit, layout, t, dataset_id=dataset_id),
+                    media_type=XLSX_MEDIA_TYPE,
                     headers={"Content-Disposition": f'attachment; filename="{chart_id}.xlsx"'})
+
+
+@router.get("/{chart_id}/grading.csv", response_class=Response,
+            responses={200: {"content": {"text/csv": {"example": examples.GRADING_CSV}}}, **errors(404, 409, 422)})
+def get_grading_csv(chart_id: str, dataset_id: str, unit: Unit | None = None,
+                    delimiter: Literal[",", ";", "tab"] = ",", decimal: Literal[".", ","] = ".",
+                    s: Session = Depends(db_session), t: Tenant = Depends(tenant)):
+    """The chart's grading table on a dataset as CSV (a PLM spec sheet's grading): the people per size, then per
+    measurement its mean, SD and grade per size, in `unit` (the chart's by default)."""
+    return Response(service.grading_csv(s, chart_id, dataset_id, unit, delimiter, decimal, t), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="{chart_id}-grading.csv"'})
 
 
 @router.post("/import", response_model=SizeChartOut, status_code=201, responses=errors(422, body=True),

@@ -262,11 +262,24 @@ def chart_spec_csv(s: Session, chart_id: str, unit: str | None, delimiter: str, 
     return chart_to_spec_csv(chart, delimiter=delimiter, decimal=decimal, unit=unit, layout=layout)
 
 
-def chart_xlsx(s: Session, chart_id: str, unit: str | None, layout: str, tenant: Tenant) -> bytes:
+def chart_xlsx(s: Session, chart_id: str, unit: str | None, layout: str, tenant: Tenant,
+               dataset_id: str | None = None) -> bytes:
+    """The spec-sheet workbook; with `dataset_id`, a second worksheet with the chart's grading on that dataset."""
     from bodyatlas.sizing.spec import chart_to_xlsx
 
     chart, _ = load_chart(s, chart_id, tenant)
-    return chart_to_xlsx(chart, unit=unit, layout=layout)
+    table = grading(s, chart_id, dataset_id, tenant) if dataset_id else None
+    return chart_to_xlsx(chart, unit=unit, layout=layout, grading=table)
+
+
+def grading_csv(s: Session, chart_id: str, dataset_id: str, unit: str | None, delimiter: str, decimal: str,
+                tenant: Tenant) -> str:
+    """The chart's grading table on a dataset as CSV, in `unit` (the chart's by default)."""
+    from bodyatlas.sizing.spec import grading_to_csv
+
+    table = grading(s, chart_id, dataset_id, tenant)
+    chart, _ = load_chart(s, chart_id, tenant)
+    return grading_to_csv(table, unit or chart.unit, chart.name, delimiter=delimiter, decimal=decimal)
 
 
 def import_format(data: bytes, fmt: str | None, filename: str | None) -> str:
