@@ -201,6 +201,34 @@ export interface GradingTable {
   measurements: Record<string, { mean: (number | null)[]; sd: (number | null)[]; grade: (number | null)[] }>;
 }
 
+/** One size's fit model: its people, the vertex-mean body (measured, mm) and the medoid. */
+export interface FitModelSize {
+  label: string;
+  ranges: Record<string, [number, number]>;
+  n: number;
+  body_ids?: string[];
+  representative_body_id?: string;
+  medoid_body_id?: string;
+  measurements?: Record<string, number>;
+  medoid_measurements?: Record<string, number>;
+  members_mean?: Record<string, number>;
+  inside?: Record<string, boolean>;
+  glb?: string;
+}
+
+export interface FitModels {
+  id: string;
+  state: string;
+  error: string | null;
+  chart_id: string;
+  dataset_id: string;
+  unit: string;
+  dims: string[];
+  n_bodies: number;
+  n_fitted: number;
+  sizes: FitModelSize[];
+}
+
 export interface Recommendation {
   chart: string;
   fits: boolean;
@@ -393,6 +421,16 @@ export const api = {
     if (job.state !== "SUCCESS") throw new Error(job.error ?? `the curve ended ${job.state}`);
     return (job as unknown as { result: CurveResult }).result;
   },
+  chartXlsxUrl: (id: string, datasetId?: string | null) => `${API}/size-charts/${id}/chart.xlsx${qs({ dataset_id: datasetId ?? undefined })}`,
+  /** Queue the fit model of every size of a chart on a dataset; resolves with them once the job is done. */
+  fitModels: async (chartId: string, datasetId: string, onProgress: (j: Job) => void = () => {}): Promise<FitModels> => {
+    const queued = await postJSON<Job>("/fit-models", { chart_id: chartId, dataset_id: datasetId });
+    const job = await waitForJob(queued.id, onProgress);
+    if (job.state !== "SUCCESS") throw new Error(job.error ?? `the fit models ended ${job.state}`);
+    return getJSON<FitModels>(`/fit-models/${queued.id}`);
+  },
+  /** A size's fit-model GLB in the body frame (`preset=native`), as the viewer shows bodies. */
+  fitModelMeshUrl: (jobId: string, label: string) => `${API}/fit-models/${jobId}/sizes/${encodeURIComponent(label)}/mesh.glb?preset=native`,
   grading: (id: string, datasetId: string) => getJSON<GradingTable>(`/size-charts/${id}/grading${qs({ dataset_id: datasetId })}`),
   recommend: (id: string, measurements: Record<string, number>, unit: string) =>
     postJSON<Recommendation>(`/size-charts/${id}/recommend`, { measurements, unit }),

@@ -1,6 +1,7 @@
 // One size chart: the table (the seed's Table 6 layout), its evaluation on a dataset (fit %,
 // people per size as bars), the population's scatter with the size boxes (the seed's Figure 40),
-// and CSV / JSON export.
+// CSV / XLSX / JSON export, and the fit model of each size in 3D (components/fit-models.ts).
+import { FitModelsPanel } from "./fit-models";
 import { api, NotAvailableError, type Body, type ChartEvaluation, type SizeChart } from "../api";
 import { makeChart, PALETTE, type EChart } from "../plot";
 import { bracket, chartToJson, MM_PER_UNIT, sizeBoxes } from "../sizing";
@@ -29,15 +30,18 @@ export class ChartPanel {
   private bars: EChart | null = null;
   private scatter: EChart | null = null;
   private body: HTMLElement;
+  private fitModels: FitModelsPanel;
 
   constructor(private slot: string) {
     this.body = h("div", { class: "chart-body" });
+    this.fitModels = new FitModelsPanel(slot);
     this.el = h("div", { class: "chart-panel", "data-slot": slot }, this.body);
   }
 
   dispose(): void {
     this.bars?.dispose();
     this.scatter?.dispose();
+    this.fitModels.dispose();
   }
 
   /** Draw the chart; evaluate it on the dataset's bodies when a dataset is given. */
@@ -45,14 +49,19 @@ export class ChartPanel {
     this.dispose();
     this.bars = this.scatter = null;
     const id = (chart.id as string | undefined) ?? chart.name;
+    // the XLSX spec sheet (GET /size-charts/{id}/chart.xlsx); once evaluated on a dataset, with its Grading sheet
+    const xlsx = h("a", { class: "button small", href: api.chartXlsxUrl(String(chart.id ?? chart.name)), download: `${chart.name}.xlsx`,
+      "data-testid": `xlsx-${this.slot}` }, "XLSX");
     const exportRow = h("p", { class: "links" }, "Export ",
       // the server writes the CSV (GET /size-charts/{id}/chart.csv: the layout it reads back, formulas escaped)
       h("a", { class: "button small", href: api.chartCsvUrl(String(chart.id ?? chart.name)), download: `${chart.name}.csv` }, "CSV"), " ",
+      xlsx, " ",
       h("button", { class: "small", onclick: () => downloadText(`${chart.name}.json`, chartToJson(chart), "application/json") }, "JSON"));
     const evalEl = h("div", { class: "evaluation", "data-testid": `evaluation-${this.slot}` });
     const barsEl = h("div", { class: "plot bars" });
     const scatterEl = h("div", { class: "plot scatter", "data-testid": `boxes-${this.slot}` });
-    this.body.replaceChildren(h("div", { class: "table-scroll" }, chartTable(chart)), exportRow, evalEl, barsEl, scatterEl);
+    this.fitModels.set(chart, datasetId);
+    this.body.replaceChildren(h("div", { class: "table-scroll" }, chartTable(chart)), exportRow, evalEl, barsEl, scatterEl, this.fitModels.el);
 
     let evaluation: ChartEvaluation | null = null;
     if (datasetId) {
@@ -61,6 +70,7 @@ export class ChartPanel {
         const r = (await api.evaluateChart(id, datasetId)) as Record<string, unknown>;
         evaluation = ((r.evaluation ?? r) as ChartEvaluation);
         evalEl.replaceChildren(this.summary(evaluation));
+        if (chart.id) xlsx.setAttribute("href", api.chartXlsxUrl(String(chart.id), datasetId));
         this.bars = makeChart(barsEl);
         const labels = chart.sizes.map((s) => s.label);
         this.bars.setOption({
