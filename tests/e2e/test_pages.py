@@ -186,6 +186,39 @@ def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twel
     assert r["grading"][0] == "measurement (in)" and len(r["grading"]) == 1 + 6  # brand-a's 6 sizes
 
 
+def test_the_curve_plot_and_brand_b_fit_models_side_by_side_in_3d(server, twelve):
+    """Through the browser: the curve plots one point per size, then chart 2's (brand-b) fit models: one body in
+    3D per size with people, each GLB answered 200 with an ETag, the people counts on screen the API's, each
+    size body's chart dims inside its range; the XLSX link downloads the workbook with its Grading sheet."""
+    ds = twelve["dataset_id"]
+    r = json.loads(run_node("fit-models.mjs", server, str(ARTIFACTS), ds, "3", timeout=420))
+    assert r["consoleErrors"] == [] and r["curve"]["error"] is None and r["error"] is None, r
+    assert [p["k"] for p in r["curve"]["points"]] == [1, 2, 3]
+    assert r["chart"] == "brand-b"
+    fm = api(server, "GET", f"/fit-models/{r['state']['jobId']}")
+    assert fm["state"] == "SUCCESS" and fm["chart_id"] == "brand-b" and fm["dataset_id"] == ds
+    with_people = [s for s in fm["sizes"] if s["n"]]
+    assert with_people, fm["sizes"]  # 12 ANSUR II people: some fit brand-b
+    # the people each size fits, as the chart's evaluation counts them
+    ev = api(server, "POST", "/size-charts/brand-b/evaluate", {"dataset_id": ds})
+    assert {s["label"]: s["n"] for s in fm["sizes"]} == ev["per_size"]
+    assert {row["size"]: row["n"] for row in r["rows"]} == ev["per_size"] == r["state"]["sizes"]
+    # one body per size with people in the viewer, its GLB served
+    assert r["state"]["bodies"] == len(with_people) == len(r["labels"])
+    assert r["labels"] == [f"{s['label']} · {s['n']}" for s in with_people]
+    assert r["canvases"] == 1 and r["nonBackground"] > 0.01, r["nonBackground"]
+    paths = sorted({g["url"] for g in r["glbs"]})
+    assert paths == sorted(f"/api/v1/fit-models/{fm['id']}/sizes/{s['label']}/mesh.glb" for s in with_people)
+    assert all(g["status"] == 200 and g["etag"] and g["type"] == "model/gltf-binary" for g in r["glbs"]), r["glbs"]
+    for s in with_people:  # the size's body measures inside the size (the ✓ on screen)
+        assert all(s["inside"].values()), s
+        row = next(x for x in r["rows"] if x["size"] == s["label"])
+        assert all(c.endswith("✓") for c in row["cells"]), row
+    assert r["xlsx"] == f"/api/v1/size-charts/brand-b/chart.xlsx?dataset_id={ds}"
+    x = r["xlsxDownload"]
+    assert x["status"] == 200 and x["zip"] and x["sheets"] == 2 and "spreadsheetml" in x["type"], x
+
+
 def test_optimising_a_chart_and_exporting_its_csv_gives_the_table_on_screen(server, twelve):
     """Through the browser: optimise 3 chest × waist sizes, download the new chart's CSV from the page, parse
     it, and find every Min and Max the page's table shows (2 decimals)."""
