@@ -64,7 +64,9 @@ def _run(c, req):
     assert job["kind"] == "fit_models" and r.headers["location"] == f"/api/v1/fit-models/{job['id']}"
     pending = c.get(f"/api/v1/fit-models/{job['id']}").json()
     assert pending["state"] == "PENDING" and "sizes" not in pending
-    chart = c.get(f"/api/v1/size-charts/{req['chart_id']}").json()
+    from bodyatlas.sizing.io import builtin_chart
+
+    chart = builtin_chart(req["chart_id"]).to_dict()  # what the service queues with the job
     fit_models.apply(args=[job["id"], {"strict": False, "gender": None, **req, "chart": chart}], task_id=job["id"])
     return c.get(f"/api/v1/fit-models/{job['id']}").json()
 

@@ -46,7 +46,11 @@ export class FitModelsPanel {
     this.el = h("div", { class: "fit-models", "data-testid": `fit-models-${slot}` }, this.run, this.bar.el, this.viewerEl, this.out);
   }
 
+  /** A new chart or dataset: the previous fit models go. */
   set(chart: SizeChart, datasetId: string | null): void {
+    this.dispose();
+    this.out.replaceChildren();
+    this.viewerEl.hidden = this.bar.el.hidden = true;
     this.chart = chart;
     this.datasetId = datasetId;
     this.run.disabled = !datasetId || !chart.id;
