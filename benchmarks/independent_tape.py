@@ -22,6 +22,11 @@ Only the mesh (vertices in mm, Z up, faces) and a height are used:
     farthest back (the buttock's greatest posterior protrusion; +Y is the back);
   - chest height: the plane, between 66 % and 80 % of stature, whose trunk piece reaches farthest
     forward 30-160 mm either side of the midline (the bust points);
+  - acromial height (`acromion_height`, on a body whose right arm hangs at its side, as ANSUR II stands:
+    the caller lowers it): the corner of the right shoulder's outline, i.e. the vertex reaching farthest
+    in the direction lateral-and-up at 45 deg (maximum of z - x, +X is the body's left), among the
+    vertices more than 6 % of stature right of the midline (beyond the neck and head) and above 70 % of
+    stature (above the hanging hand): where the shoulder's top turns down into the arm's side;
   - omphalion height: the navel is a dimple in the front midline; on the sagittal section x = 0
     the front profile y(z) between 52 % and 66 % of stature, the height where it lies deepest
     (largest y) behind the straight line between the profile 12 mm above and 12 mm below.
@@ -186,3 +191,14 @@ def navel_height(mesh: trimesh.Trimesh, floor: float, stature: float) -> float:
     zc = grid[w:-w]
     sel = (zc > floor + 0.52 * stature) & (zc < floor + 0.66 * stature)
     return float(zc[sel][int(np.argmax(depth[sel]))] - floor)
+
+
+def acromion_height(vertices, faces=None) -> float:
+    """Height (above the lowest vertex) of the right shoulder's 45 deg corner on an arms-down body (see above)."""
+    v = np.asarray(vertices, dtype=float)
+    floor, top = v[:, 2].min(), v[:, 2].max()
+    stature = top - floor
+    c = v[(v[:, 0] < -0.06 * stature) & (v[:, 2] > floor + 0.7 * stature)]
+    if len(c) == 0:
+        raise ValueError("no right shoulder: nothing 6 % of stature right of the midline above 70 % of stature")
+    return float(c[np.argmax(c[:, 2] - c[:, 0]), 2] - floor)

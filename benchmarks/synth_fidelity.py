@@ -87,7 +87,9 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
     out = {f"{k}_girth": [] for k in TRUNK}
     out.update({f"{k}_{w}": [] for k in TRUNK for w in ("breadth", "depth")})
     out.update({f"height_{k}": [] for k in TAPE_HEIGHTS})
-    out.update({"chest_breadth_front": [], "hip_breadth": []})
+    out.update({"chest_breadth_front": [], "hip_breadth": [], "acromion_down": [], "acromion_apose": []})
+    from bodyatlas.body.posture import arms_down  # the posture change is ours; the tape's rule on it is its own
+
     failures = 0
     for j, i in enumerate(idx):
         v = vertices[j]
@@ -111,6 +113,12 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
             out[f"{k}_girth"].append(g)
             out[f"{k}_breadth"].append(b)
             out[f"{k}_depth"].append(d)
+        for key, body in (("acromion_down", lambda: arms_down(v)), ("acromion_apose", lambda: v)):
+            try:
+                out[key].append(tape.acromion_height(body()))
+            except ValueError:
+                out[key].append(np.nan)
+                failures += 1
         try:
             hs = tape.heights(v, faces)
         except ValueError:
@@ -171,6 +179,12 @@ def run_gender(g: str, args) -> dict:
         if col is not None:
             row["vs_measure"] = stats(ind[k] - np.array([r[col] for r in measured]))
         out["tape"][f"{label} at ANSUR's height"] = row
+    # the acromial height: the tape's own rule (the shoulder's 45 deg corner) on the body with the right arm lowered
+    # (`posture.arms_down`, as ANSUR stands), and in the A-pose for comparison
+    acr = np.array([r["acromial_height"] for r in measured])
+    out["tape"]["height acromialheight, arm lowered"] = {**stats(ind["acromion_down"] - table.values["acromial_height"][idx]),
+                                                        "vs_measure": stats(ind["acromion_down"] - acr)}
+    out["tape"]["height acromialheight, A-pose"] = stats(ind["acromion_apose"] - table.values["acromial_height"][idx])
     for k, m in TAPE_HEIGHTS.items():
         out["tape"][f"height {k}"] = {**stats(ind[f"height_{k}"] - table.values[m][idx]),
                                       "vs_measure": stats(ind[f"height_{k}"] - res.achieved[m])}
@@ -247,7 +261,9 @@ def render(res: dict, meta: dict) -> list[str]:
           "Trunk girths, breadths and depths at the height the row gives, against ANSUR's, and against `measure` "
           "on the same body (vs measure); the chest breadth in front of the arms by the tape's own rule (the arms' "
           "front just below the armpits, `independent_tape.chest_breadth`), and the whole section's breadth "
-          "beside it; heights by the tape's own rules.", "",
+          "beside it; heights by the tape's own rules; the acromial height by the tape's own rule (the right shoulder's "
+          "45 deg corner, `independent_tape.acromion_height`) on the body with the right arm lowered by `posture.arms_down` "
+          "(ANSUR stands arms hanging; the posture change is ours, the rule is the tape's), and in the A-pose beside it.", "",
           "| quantity | men median | p90 | ≤ 15 mm | bias | vs measure (median / p90) | women median | p90 | ≤ 15 mm | bias | vs measure (median / p90) |",
           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for q in res["male"]["tape"]:

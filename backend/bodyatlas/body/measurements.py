@@ -62,7 +62,9 @@ Planes (o = origin, n = normal):
   (ANSUR II hand length runs from the wrist crease at the stylion to the middle finger's tip).
 * landmark heights (`names.HEIGHT_MEASUREMENTS`: cervicale_height, ..., lateral_malleolus_height):
   the landmark's height above the lowest skin vertex (the chest height: the bust points' mean),
-  ANSUR II's "vertical distance from the standing surface to the landmark";
+  ANSUR II's "vertical distance from the standing surface to the landmark"; the acromial height
+  (ANSUR: standing, arms hanging at the sides) on the body with the right arm lowered to hang
+  vertically (`posture.arms_down`, Anny's skin weights), not in Anny's A-pose, which lifts the shoulder;
 * trunk breadths and depths (`names.BREADTH_MEASUREMENTS`): the x (breadth) or y (depth) extent of the
   section points of the trunk's horizontal section (the trunk girths' edges) through the landmark:
   chest at the bust points, waist at the omphalion, buttock depth at the buttock point, hip breadth at
@@ -109,6 +111,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull
 
 from bodyatlas.body.heights import HEIGHT_LANDMARKS
+from bodyatlas.body.posture import arms_down
 from bodyatlas.geometry import mesh_edges  # noqa: F401  (measurements.mesh_edges: the shared one)
 from bodyatlas.body.names import BREADTH_MEASUREMENTS, CANONICAL_MEASUREMENTS, HEIGHT_MEASUREMENTS, MEASURABLE
 from bodyatlas.errors import InputError
@@ -130,6 +133,9 @@ SLEEVE_POSTURE_ALLOWANCE_MM = 45.0
 SLEEVE_SIDE = "right"
 LEG_SIDE = "right"  # ANSUR II measures the right leg
 ARM_SIDE = "right"  # and the right arm
+# heights ANSUR II takes standing with the arms hanging at the sides, measured on the body with the measured
+# arm lowered (`posture.arms_down`: Anny's A-pose lifts the shoulder's skin with the arm)
+ARMS_DOWN_HEIGHTS = ("acromial_height",)
 ARM_JOINTS = {"elbow": "lowerarm01", "wrist": "wrist"}  # the forearm's ends: Anny bones (+ ".L"/".R")
 WRIST_CANDIDATE_RADIUS_MM = 100.0  # wrist section edges: within this of the stylion on the template
 FOOT_END_CANDIDATE_MM = 30.0  # foot length: candidate heel and toe vertices, this far from each end on the template
@@ -411,7 +417,10 @@ def measure(vertices: np.ndarray, faces=None, names=None) -> dict[str, float]:
     out: dict[str, float] = {}
     planes = girth_planes(v) if any(n in GIRTHS or n in BREADTH_PLANES for n in names) else {}
     for n in names:
-        if n in HEIGHT_MEASUREMENTS:
+        if n in ARMS_DOWN_HEIGHTS:  # ANSUR stands with the arms hanging: the arm lowered first (body/posture.py)
+            down = arms_down(v, ARM_SIDE)
+            out[n] = float(np.mean([down[lm[k], 2] for k in HEIGHT_LANDMARKS[n]]) - zb.min())
+        elif n in HEIGHT_MEASUREMENTS:
             out[n] = float(np.mean([v[lm[k], 2] for k in HEIGHT_LANDMARKS[n]]) - zb.min())
         elif n in BREADTH_MEASUREMENTS:
             plane, axis = BREADTH_PLANES[n]

@@ -65,10 +65,11 @@ BREADTHS = (
 # Measured (by name) and compared with ANSUR II, never fitted: landmark heights whose landmark no control
 # moves apart from its neighbours (reports/synthesis.md, "ANSUR II fidelity"; heights as above), and the breadths.
 REPORTED_MEASUREMENTS = (
-    # right acromion: the highest skin point above the shoulder joint in Anny's A-pose (arms 42 deg out); ANSUR
-    # takes the bony tip with the arms hanging, which sits level with the suprasternale (ANSUR II means: 2-7 mm
-    # below it), ours 25 mm above it on the template: a posture mismatch. The same point is the biacromial
-    # breadth's and the sleeves' end, fitted there; moving it would unfit those.
+    # right acromion: the highest skin point above the shoulder joint in Anny's A-pose (arms 42 deg out), the
+    # biacromial breadth's and the sleeves' end (fitted there). ANSUR takes its height standing, arms hanging at
+    # the sides, so `measure` takes it on the body with the right arm lowered (`posture.arms_down`: Anny's skin
+    # weights, the arm vertical, the shoulder girdle's published share); ANSUR II means put it 2-5 mm above the
+    # suprasternale, Anny's A-pose 25 mm above it on the template (reports/synthesis.md, the fourth pass)
     "acromial_height",
     # right iliocristale: our rule puts it at the omphalion's height (ANSUR: 5 mm above on average); no knot
     # (too close to the omphalion's), so the person's iliocristale-omphalion offset is not followed
