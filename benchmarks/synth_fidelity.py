@@ -19,7 +19,8 @@ Figures, men and women apart:
    hip breadth at trochanterionheight), and heights found by its own rules;
    and how far it is from `measure` on the same body;
 3. the ten canonical measurements' within-tolerance share (synthesis.TOLERANCE_MM);
-4. weight, never a target: the body's mass (`inertia.body_inertia`, Dempster's densities) against
+4. weight, never a target: the body's mass (`inertia.body_inertia`, its default density model, with the row's
+   gender and age) against
    `weightkg`, MAPE and bias, on the first `--mass-per-gender` bodies;
 5. cross-validation: bodies fitted with a group of measurements withheld (`CV_GROUPS`), the
    withheld ones measured on the body (trunk girths by the independent tape at ANSUR's heights);
@@ -191,10 +192,14 @@ def run_gender(g: str, args) -> dict:
     # mass against weightkg (never a target)
     k = min(args.mass_per_gender, len(idx))
     t0 = time.time()
-    mass = np.array([body_inertia(res.vertices[j])["mass_kg"] for j in range(k)])
+    from bodyatlas.body.inertia import DEFAULT_DENSITY
+    from mass_density import ages  # the row's Age, for the living model's lung air
+
+    age = ages(ANSUR / f"ANSUR_II_{g.upper()}_train.csv", [table.rows[i] for i in idx[:k]])
+    mass = np.array([body_inertia(res.vertices[j], gender=genders[j], age_years=age[j])["mass_kg"] for j in range(k)])
     weight = table.extra["weight_kg"][idx[:k]]
     ape = (mass - weight) / weight * 100
-    out["mass"] = {"n": k, "mape": float(np.mean(np.abs(ape))), "bias": float(np.mean(ape)),
+    out["mass"] = {"density": DEFAULT_DENSITY, "n": k, "mape": float(np.mean(np.abs(ape))), "bias": float(np.mean(ape)),
                    "p90": float(np.percentile(np.abs(ape), 90)), "s_per_body": (time.time() - t0) / max(k, 1)}
     # cross-validation: withhold a group, predict it
     cv_idx = idx[: args.cv_per_gender]
@@ -281,7 +286,7 @@ def render(res: dict, meta: dict) -> list[str]:
           "| all ten within tolerance (per body) | " + " | ".join(fmt_pct(res[g]["ten_within"]) for g in G) + " |"]
     for m in CANONICAL_MEASUREMENTS:
         L.append(f"| {m} within tolerance | " + " | ".join(fmt_pct(res[g]["ten_each"][m]) for g in G) + " |")
-    L.append("| mass vs weightkg: MAPE (bias), n | " + " | ".join(
+    L.append(f"| mass vs weightkg: MAPE (bias), n; density `{res['male']['mass'].get('density', 'dempster')}` | " + " | ".join(
         f"{res[g]['mass']['mape']:.2f} % ({res[g]['mass']['bias']:+.2f} %), {res[g]['mass']['n']}" for g in G) + " |")
     L.append("| synthesis time per body, wall (CPU), 1 thread | " + " | ".join(
         f"{res[g]['wall_s'] / res[g]['n']:.2f} s ({res[g]['cpu_s'] / res[g]['n']:.2f} s)" for g in G) + " |")

@@ -116,7 +116,7 @@ def test_one_whole_body_density_gives_mass_equal_density_times_volume(app_env):
     assert doc["mass_kg"] == pytest.approx(1000.0 * doc["volume_l"] * 1e-3, rel=1e-6)  # kg/m^3 x m^3
     for seg in doc["segments"].values():
         assert seg["mass_kg"] == pytest.approx(seg["volume_l"], rel=1e-4, abs=2e-6)
-    dempster = c.get(f"{API}/bodies/{body}/inertia").json()
+    dempster = c.get(f"{API}/bodies/{body}/inertia", params={"density": "dempster"}).json()
     assert dempster["mass_kg"] > doc["mass_kg"]  # tissue is denser than water
     assert dempster["volume_l"] == pytest.approx(doc["volume_l"], rel=1e-9)
 

@@ -138,7 +138,7 @@ def test_uniform_density_segments_reassemble_the_whole_body_tensor(bodies):
 
 
 def test_heavier_body_is_heavier_and_fractions_are_plausible(bodies):
-    thin, heavy = body_inertia(bodies[1]), body_inertia(bodies[3])
+    thin, heavy = body_inertia(bodies[1], "dempster"), body_inertia(bodies[3], "dempster")
     assert heavy["mass_kg"] > thin["mass_kg"] * 1.3
     for r in (thin, heavy):
         f = {s: e["mass_fraction"] for s, e in r["segments"].items()}

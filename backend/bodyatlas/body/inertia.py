@@ -39,9 +39,10 @@ held-back rows; the age term is 9 ml a year for men, 1 ml for women); one of no 
 gender the mean of the two equations. The air is spread over the whole trunk (its centre
 of mass unchanged, its inertia scaled with its mass): the lungs sit in the upper trunk,
 so the trunk's real centre of mass is a few mm lower than this puts it.
-DEFAULT_DENSITY stays 'dempster': on held-back ANSUR II rows 'living' took the women's mass
-MAPE against `weightkg` from 4.40 to 2.45 % but the men's from 2.56 to 2.92 %
-(benchmarks/mass_density.py, reports/synthesis.md).
+DEFAULT_DENSITY is 'living' (since 2026-12-18; 'dempster' before): against ANSUR II's `weightkg` on
+held-back rows (60 + 60, benchmarks/mass_density.py) it gives a mass MAPE of 2.92 / 2.45 % (men / women)
+against Dempster's 2.56 / 4.40 %, the only one within issue 18's 4 % for both; on the inertia report's
+random sample (100 + 100) 2.82 / 2.87 % against 3.15 / 2.86 % (reports/synthesis.md, reports/inertia.md).
 
 Reference mass fractions are de Leva's (1996) adjustment of Zatsiorsky & Seluyanov's
 gamma-scan data (J. Biomech. 29(9):1223-1230, Table 4), for the comparison in
@@ -93,7 +94,7 @@ ERS_FRC_COEFFICIENTS = {"male": (2.34, 0.009, -1.09), "female": (2.24, 0.001, -1
 ERS_AGE_RANGE = (25.0, 70.0)
 DEFAULT_AGE_YEARS = 30.0
 DENSITY_MODELS = ("living", "dempster")
-DEFAULT_DENSITY = "dempster"
+DEFAULT_DENSITY = "living"
 
 # de Leva (1996), Table 4: segment mass as a percentage of body mass (one side for limbs).
 DE_LEVA_MASS_PERCENT = {
