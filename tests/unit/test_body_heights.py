@@ -216,3 +216,18 @@ def test_height_targets_are_validated():
     with pytest.raises(ValueError, match="unknown target"):
         # measured, never fitted (names.REPORTED_MEASUREMENTS)
         synthesize({"stature": np.array([1750.0]), "acromial_height": np.array([1450.0])}, ["male"])
+
+
+def test_acromial_height_by_the_independent_tape_on_the_lowered_arm(bodies, people):
+    """The acromial height (measured, never fitted) on the body with the arm lowered (`posture.arms_down`, as
+    ANSUR stands): `measure` (the acromion vertex) and the independent tape's own rule (the shoulder's 45 deg
+    corner) agree, and both are below the A-pose vertex's height."""
+    from bodyatlas.body.landmarks import LANDMARKS
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.posture import arms_down
+
+    ours = np.array([measure(v, names=["acromial_height"])["acromial_height"] for v in bodies.vertices])
+    corner = np.array([tape.acromion_height(arms_down(v)) for v in bodies.vertices])
+    apose = np.array([v[LANDMARKS["right_acromion"], 2] - v[:, 2].min() for v in bodies.vertices])
+    assert np.median(np.abs(corner - ours)) <= 10.0, np.round(corner - ours, 1)
+    assert np.all(ours < apose - 5.0), np.round(apose - ours, 1)
