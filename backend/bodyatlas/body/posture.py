@@ -18,10 +18,12 @@ arm by linear blend skinning with Anny's own skin weights (what Anny's forward p
 The joint centres are estimated from the vertices, so a body needs only them: the template's bone head moved
 by the mean displacement of a set of vertices, h = t_b + sum_i w_i (v_i - t_i): for the shoulder and the elbow
 the skin ring where the joint blends (the arm's, or forearm's, skin weight between 0.2 and 0.8; equal w_i),
-for the sternoclavicular joint the clavicle bone's own vertices weighted by their skin weight. On 12 random Anny
-bodies (phenotypes and local changes uniform) they are within 17 / 10 / 23 mm (shoulder / elbow / clavicle,
-maximum; medians 11 / 4 / 13) of Anny's bone heads; the girdle's angle is small, so the clavicle's matters little. Nothing is fitted to ANSUR: the arm ends vertical, the girdle's share is
-the published one.
+for the sternoclavicular joint the clavicle bone's own vertices weighted by their skin weight. They are within
+25 mm of Anny's bone heads on far-from-average Anny bodies (tests/unit/test_body_posture.py); the lowered
+acromion's height moves by a few mm with that error (benchmarks/landmark_rules.py: on fitted men it reads 6 mm
+lower than with Anny's own joints, on women within 1 mm). The scapula's upward rotation is modelled as a
+rotation of the clavicle and every bone below it about the sternoclavicular joint, an approximation.
+Nothing is fitted to ANSUR: the arm ends vertical, the girdle's share is the published one.
 """
 
 from __future__ import annotations
