@@ -19,7 +19,8 @@ Figures, men and women apart:
    hip breadth at trochanterionheight), and heights found by its own rules;
    and how far it is from `measure` on the same body;
 3. the ten canonical measurements' within-tolerance share (synthesis.TOLERANCE_MM);
-4. weight, never a target: the body's mass (`inertia.body_inertia`, Dempster's densities) against
+4. weight, never a target: the body's mass (`inertia.body_inertia`, its default density model, with the row's
+   gender and age) against
    `weightkg`, MAPE and bias, on the first `--mass-per-gender` bodies;
 5. cross-validation: bodies fitted with a group of measurements withheld (`CV_GROUPS`), the
    withheld ones measured on the body (trunk girths by the independent tape at ANSUR's heights);
@@ -87,7 +88,9 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
     out = {f"{k}_girth": [] for k in TRUNK}
     out.update({f"{k}_{w}": [] for k in TRUNK for w in ("breadth", "depth")})
     out.update({f"height_{k}": [] for k in TAPE_HEIGHTS})
-    out.update({"chest_breadth_front": [], "hip_breadth": []})
+    out.update({"chest_breadth_front": [], "hip_breadth": [], "acromion_down": [], "acromion_apose": []})
+    from bodyatlas.body.posture import arms_down  # the posture change is ours; the tape's rule on it is its own
+
     failures = 0
     for j, i in enumerate(idx):
         v = vertices[j]
@@ -111,6 +114,12 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
             out[f"{k}_girth"].append(g)
             out[f"{k}_breadth"].append(b)
             out[f"{k}_depth"].append(d)
+        for key, body in (("acromion_down", lambda: arms_down(v)), ("acromion_apose", lambda: v)):
+            try:
+                out[key].append(tape.acromion_height(body()))
+            except ValueError:
+                out[key].append(np.nan)
+                failures += 1
         try:
             hs = tape.heights(v, faces)
         except ValueError:
@@ -171,16 +180,26 @@ def run_gender(g: str, args) -> dict:
         if col is not None:
             row["vs_measure"] = stats(ind[k] - np.array([r[col] for r in measured]))
         out["tape"][f"{label} at ANSUR's height"] = row
+    # the acromial height: the tape's own rule (the shoulder's 45 deg corner) on the body with the right arm lowered
+    # (`posture.arms_down`, as ANSUR stands), and in the A-pose for comparison
+    acr = np.array([r["acromial_height"] for r in measured])
+    out["tape"]["height acromialheight, arm lowered"] = {**stats(ind["acromion_down"] - table.values["acromial_height"][idx]),
+                                                        "vs_measure": stats(ind["acromion_down"] - acr)}
+    out["tape"]["height acromialheight, A-pose"] = stats(ind["acromion_apose"] - table.values["acromial_height"][idx])
     for k, m in TAPE_HEIGHTS.items():
         out["tape"][f"height {k}"] = {**stats(ind[f"height_{k}"] - table.values[m][idx]),
                                       "vs_measure": stats(ind[f"height_{k}"] - res.achieved[m])}
     # mass against weightkg (never a target)
     k = min(args.mass_per_gender, len(idx))
     t0 = time.time()
-    mass = np.array([body_inertia(res.vertices[j])["mass_kg"] for j in range(k)])
+    from bodyatlas.body.inertia import DEFAULT_DENSITY
+    from mass_density import ages  # the row's Age, for the living model's lung air
+
+    age = ages(ANSUR / f"ANSUR_II_{g.upper()}_train.csv", [table.rows[i] for i in idx[:k]])
+    mass = np.array([body_inertia(res.vertices[j], gender=genders[j], age_years=age[j])["mass_kg"] for j in range(k)])
     weight = table.extra["weight_kg"][idx[:k]]
     ape = (mass - weight) / weight * 100
-    out["mass"] = {"n": k, "mape": float(np.mean(np.abs(ape))), "bias": float(np.mean(ape)),
+    out["mass"] = {"density": DEFAULT_DENSITY, "n": k, "mape": float(np.mean(np.abs(ape))), "bias": float(np.mean(ape)),
                    "p90": float(np.percentile(np.abs(ape), 90)), "s_per_body": (time.time() - t0) / max(k, 1)}
     # cross-validation: withhold a group, predict it
     cv_idx = idx[: args.cv_per_gender]
@@ -247,7 +266,9 @@ def render(res: dict, meta: dict) -> list[str]:
           "Trunk girths, breadths and depths at the height the row gives, against ANSUR's, and against `measure` "
           "on the same body (vs measure); the chest breadth in front of the arms by the tape's own rule (the arms' "
           "front just below the armpits, `independent_tape.chest_breadth`), and the whole section's breadth "
-          "beside it; heights by the tape's own rules.", "",
+          "beside it; heights by the tape's own rules; the acromial height by the tape's own rule (the right shoulder's "
+          "45 deg corner, `independent_tape.acromion_height`) on the body with the right arm lowered by `posture.arms_down` "
+          "(ANSUR stands arms hanging; the posture change is ours, the rule is the tape's), and in the A-pose beside it.", "",
           "| quantity | men median | p90 | ≤ 15 mm | bias | vs measure (median / p90) | women median | p90 | ≤ 15 mm | bias | vs measure (median / p90) |",
           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for q in res["male"]["tape"]:
@@ -265,7 +286,7 @@ def render(res: dict, meta: dict) -> list[str]:
           "| all ten within tolerance (per body) | " + " | ".join(fmt_pct(res[g]["ten_within"]) for g in G) + " |"]
     for m in CANONICAL_MEASUREMENTS:
         L.append(f"| {m} within tolerance | " + " | ".join(fmt_pct(res[g]["ten_each"][m]) for g in G) + " |")
-    L.append("| mass vs weightkg: MAPE (bias), n | " + " | ".join(
+    L.append(f"| mass vs weightkg: MAPE (bias), n; density `{res['male']['mass'].get('density', 'dempster')}` | " + " | ".join(
         f"{res[g]['mass']['mape']:.2f} % ({res[g]['mass']['bias']:+.2f} %), {res[g]['mass']['n']}" for g in G) + " |")
     L.append("| synthesis time per body, wall (CPU), 1 thread | " + " | ".join(
         f"{res[g]['wall_s'] / res[g]['n']:.2f} s ({res[g]['cpu_s'] / res[g]['n']:.2f} s)" for g in G) + " |")
