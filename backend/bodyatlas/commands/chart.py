@@ -12,42 +12,64 @@ POPULATION_HELP = "a measurement CSV ('-' reads it from stdin) or a `bodyatlas s
 STDIN_MAX_BYTES = 200_000_000  # a population CSV of 100,000 rows is ~50 MB
 
 
+# the options several actions share, by name: (flags, add_argument keywords)
+SHARED = {
+    "chart": (("--chart",), {"required": True, "help": CHART_HELP}),
+    "population": (("--population",), {"required": True, "help": POPULATION_HELP}),
+    "dims": (("--dims",), {"required": True, "help": "comma-separated canonical dims, e.g. chest_girth,waist_girth"}),
+    "gender": (("--gender",), {"help": "keep only male or female"}),
+    "seed": (("--seed",), {"type": int, "default": 0}),
+    "json": (("--json",), {"action": "store_true"}),
+}
+
+
+def _options(p, *names) -> None:
+    """Add the options several actions share (`SHARED`), by name, in the order given."""
+    for name in names:
+        flags, kw = SHARED[name]
+        p.add_argument(*flags, **kw)
+
+
+def _action(cs, name: str, help: str, func, *shared):
+    """One `chart ACTION` parser running `func`, with the `SHARED` options named first."""
+    p = cs.add_parser(name, help=help)
+    p.set_defaults(func=func)
+    _options(p, *shared)
+    return p
+
+
 def register(sub) -> None:
     p = sub.add_parser("chart", help="size charts: evaluate, optimize, derive, recommend, plot, show")
     cs = p.add_subparsers(dest="chart_command", metavar="ACTION")
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
-    e = cs.add_parser("evaluate", help="fit of a chart on a population: people per size, fit %%, outliers and why")
-    e.add_argument("--chart", required=True, help=CHART_HELP)
-    e.add_argument("--population", required=True, help=POPULATION_HELP)
-    e.add_argument("--gender", help="keep only male or female")
+    e = _action(cs, "evaluate", "fit of a chart on a population: people per size, fit %%, outliers and why",
+                run_evaluate, "chart", "population", "gender")
     e.add_argument("--strict", action="store_true", help="the strict rule: no size allowance")
     e.add_argument("--unit", help="unit of a canonical-name CSV without a unit column")
-    e.add_argument("--json", action="store_true")
-    e.set_defaults(func=run_evaluate)
+    _options(e, "json")
 
-    o = cs.add_parser("optimize", help="place K sizes of given effective widths to fit the most people")
-    o.add_argument("--population", required=True, help=POPULATION_HELP)
-    o.add_argument("--dims", required=True, help="comma-separated canonical dims, e.g. chest_girth,waist_girth")
+    o = _action(cs, "optimize", "place K sizes of given effective widths to fit the most people", run_optimize,
+                "population", "dims")
     o.add_argument("--width", required=True, help="effective width per dim (max - (min - allowance)), comma-separated")
     o.add_argument("--unit", default="in", help="unit of --width, --allowance and the chart (mm, cm, in)")
     o.add_argument("--sizes", type=int, default=6, help="number of sizes K")
     o.add_argument("--tolerance-minus", "--allowance", dest="allowance",
                    help="minus tolerance (the seed's allowance) per dim (default 0: the bracket is the effective interval)")
-    o.add_argument("--gender", help="keep only male or female")
+    _options(o, "gender")
     o.add_argument("--holdout", type=float, default=0.0,
                    help="hold back this fraction of the people (seeded) and report the fit on them")
-    o.add_argument("--seed", type=int, default=0)
+    _options(o, "seed")
     o.add_argument("--starts", type=int, default=8, help="local-search starts")
     o.add_argument("--smoothing", type=float, default=0.0,
                    help="optimise for the population blurred by a Gaussian of this sigma, in units of each "
                         "dim's width (0.15 helps two-dim charts generalise; 0 = the people as measured)")
     o.add_argument("--name", default="optimised")
     o.add_argument("--out", required=True, help="chart file to write (.json, or .csv for the seed's table layout)")
-    o.add_argument("--json", action="store_true")
-    o.set_defaults(func=run_optimize)
+    _options(o, "json")
 
-    d = cs.add_parser("derive", help="one size per cluster, each dim as wide as a brand chart's (the seed's Table 6)")
+    d = _action(cs, "derive", "one size per cluster, each dim as wide as a brand chart's (the seed's Table 6)",
+                run_derive)
     src = d.add_mutually_exclusive_group(required=True)
     src.add_argument("--analysis", help="a `bodyatlas analyze` output folder (ADIR/analysis.json)")
     src.add_argument("--population", help="a measurement CSV ('-': stdin): cluster it with Ward linkage on z-scored measurements")
@@ -61,38 +83,32 @@ def register(sub) -> None:
     d.add_argument("--gender", help="only this gender's clusters / people")
     d.add_argument("--name", default="clusters")
     d.add_argument("--out", required=True, help="chart file to write (.json or .csv)")
-    d.add_argument("--json", action="store_true")
-    d.set_defaults(func=run_derive)
+    _options(d, "json")
 
-    r = cs.add_parser("recommend", help="the size for one person's measurements, with margins")
-    r.add_argument("--chart", required=True, help=CHART_HELP)
+    r = _action(cs, "recommend", "the size for one person's measurements, with margins", run_recommend, "chart")
     who = r.add_mutually_exclusive_group(required=True)
     who.add_argument("--measurements", help="name=value,... e.g. chest_girth=100,waist_girth=88")
     who.add_argument("--body", help="a body mesh in template topology (mm), measured first")
     r.add_argument("--unit", default="cm")
     r.add_argument("--strict", action="store_true")
-    r.add_argument("--json", action="store_true")
-    r.set_defaults(func=run_recommend)
+    _options(r, "json")
 
-    pl = cs.add_parser("plot", help="population scatter with size boxes, and people per size (PNG and SVG)")
+    pl = _action(cs, "plot", "population scatter with size boxes, and people per size (PNG and SVG)", run_plot)
     pl.add_argument("--chart", action="append", required=True, help=CHART_HELP + " (give once or twice)")
-    pl.add_argument("--population", required=True, help=POPULATION_HELP)
+    _options(pl, "population")
     pl.add_argument("--dims", default="chest_girth,waist_girth", help="the two dims to plot")
     pl.add_argument("--unit", default="in")
     pl.add_argument("--gender")
     pl.add_argument("--out", required=True, help="file prefix: writes PREFIX-boxes.png/.svg and PREFIX-sizes.png/.svg")
-    pl.add_argument("--json", action="store_true")
-    pl.set_defaults(func=run_plot)
+    _options(pl, "json")
 
-    s = cs.add_parser("show", help="print or convert a chart (JSON or the seed's CSV table layout)")
-    s.add_argument("--chart", required=True, help=CHART_HELP)
+    s = _action(cs, "show", "print or convert a chart (JSON or the seed's CSV table layout)", run_show, "chart")
     s.add_argument("--unit", help="express the values in mm, cm or in")
     s.add_argument("--format", choices=("json", "csv"), default="json")
     s.add_argument("--out", help="write to this file instead of printing")
-    s.set_defaults(func=run_show)
 
-    x = cs.add_parser("export", help="write a chart as a PLM spec sheet (XLSX or CSV with ; and decimal comma) or JSON")
-    x.add_argument("--chart", required=True, help=CHART_HELP)
+    x = _action(cs, "export", "write a chart as a PLM spec sheet (XLSX or CSV with ; and decimal comma) or JSON",
+                run_export, "chart")
     x.add_argument("--format", choices=("xlsx", "csv", "json", "seed-csv"), default="xlsx",
                    help="xlsx / csv: the spec-sheet layout (POM code, POM, type, unit, Tol -, Tol +, ease, a column "
                         "per size); seed-csv: the seed's Tables 4-6 layout; json: the contract")
@@ -102,10 +118,9 @@ def register(sub) -> None:
                    help="point dims as a value per size, or as grade rows from the base size")
     x.add_argument("--unit", help="express the values in mm, cm or in")
     x.add_argument("--out", help="file to write (required for xlsx; else printed)")
-    x.set_defaults(func=run_export)
 
-    im = cs.add_parser("import", help="read a chart file (spec-sheet CSV or XLSX, seed CSV, JSON), check it, "
-                                      "write it as JSON")
+    im = _action(cs, "import", "read a chart file (spec-sheet CSV or XLSX, seed CSV, JSON), check it, write it as JSON",
+                 run_import)
     im.add_argument("--file", required=True, help="the chart file; '-' reads stdin")
     im.add_argument("--format", choices=("auto", "xlsx", "csv", "json"), default="auto")
     im.add_argument("--delimiter", help="CSV delimiter (detected when not given)")
@@ -113,21 +128,17 @@ def register(sub) -> None:
     im.add_argument("--unit", help="the chart's unit when the file does not say it")
     im.add_argument("--name", help="the chart's name when the file does not say it")
     im.add_argument("--out", help="write the chart JSON here (else printed)")
-    im.add_argument("--json", action="store_true")
-    im.set_defaults(func=run_import)
+    _options(im, "json")
 
-    cv = cs.add_parser("curve", help="how many sizes a market needs: held-out fit for 1..K sizes, with the certified gap")
-    cv.add_argument("--population", required=True, help=POPULATION_HELP)
-    cv.add_argument("--dims", required=True, help="comma-separated canonical dims, e.g. chest_girth,waist_girth")
+    cv = _action(cs, "curve", "how many sizes a market needs: held-out fit for 1..K sizes, with the certified gap",
+                 run_curve, "population", "dims")
     cv.add_argument("--width", required=True, help="effective width per dim, comma-separated (in --unit)")
     cv.add_argument("--unit", default="in")
     cv.add_argument("--max-sizes", type=int, default=10, help="curve from 1 to this many sizes (at most 20)")
-    cv.add_argument("--gender", help="keep only male or female")
+    _options(cv, "gender")
     cv.add_argument("--holdout", type=float, default=0.3, help="share of people the optimiser never sees")
     cv.add_argument("--bound-up-to", type=int, default=0, help="certify the gap to the best chart up to this K")
-    cv.add_argument("--seed", type=int, default=0)
-    cv.add_argument("--json", action="store_true")
-    cv.set_defaults(func=run_curve)
+    _options(cv, "seed", "json")
 
 
 def _split(text: str, what: str) -> list[str]:
