@@ -93,6 +93,11 @@ def test_the_problem_codes_are_served_and_consistent(app_with):
         assert c.get(k["type"]).json() == k  # a problem's `type` resolves to its kind's description
     for status, code in DEFAULT_CODE.items():
         assert CODES[code][0] == status, (status, code)
+    # a status with several codes defaults to its first one in CODES
+    assert {s: DEFAULT_CODE[s] for s in (400, 401, 403, 409, 422, 503)} == {
+        400: "bad_request", 401: "api_key_required", 403: "open_server_loopback_only", 409: "conflict",
+        422: "invalid_input", 503: "unavailable"}
+    assert set(DEFAULT_CODE) == {status for status, _title, _when in CODES.values()}
     _is_problem(c.get(f"{API}/problems/nope"), 404, "not_found")
 
 

@@ -49,11 +49,8 @@ CODES: dict[str, tuple[int, str, str]] = {
     "request_timeout": (504, "Request timeout", "the request took longer than the request timeout"),
 }
 
-# The code of a ServiceError or HTTPException that names none, by status.
-DEFAULT_CODE = {400: "bad_request", 401: "api_key_required", 403: "open_server_loopback_only", 404: "not_found",
-                405: "method_not_allowed", 409: "conflict", 410: "blob_missing", 412: "precondition_failed",
-                413: "payload_too_large", 422: "invalid_input", 429: "rate_limited", 500: "internal_error",
-                503: "unavailable", 504: "request_timeout"}
+# The code of a ServiceError or HTTPException that names none, by status: the first code of that status above.
+DEFAULT_CODE: dict[int, str] = {status: code for code, (status, _title, _when) in reversed(CODES.items())}
 
 
 def code_for(status: int, code: str | None = None) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import AnalysisCreate, AnalysisOut
-from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services import Conflict, found
 from bodyatlas.api.services.datasets import queue
 from bodyatlas.api.services.uploads import queue_analysis_rows
 from bodyatlas.manifold import registry
@@ -85,7 +85,4 @@ def analysis_out(s: Session, a: Analysis) -> AnalysisOut:
 
 
 def get_analysis(s: Session, analysis_id: str, tenant: Tenant) -> Analysis:
-    a = AnalysisRepository(s).get_visible(analysis_id, tenant)
-    if a is None:
-        raise NotFound(f"no analysis {analysis_id!r}")
-    return a
+    return found(AnalysisRepository(s).get_visible(analysis_id, tenant), "analysis", analysis_id)

@@ -8,7 +8,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import EnrichRequest, MeasurementLoopsOut, MeasurementsOut, SpectrumOut, TapeLoop
-from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services import Conflict, NotFound, found
 from bodyatlas.api.services.datasets import queue
 from bodyatlas.body.export import load_body_vertices
 from bodyatlas.body.measurements import measurement_loops as body_measurement_loops
@@ -26,10 +26,7 @@ TAPE_LOOPS = ("chest_girth", "waist_girth", "hip_girth", "neck_girth")  # the gi
 
 def get_body(s: Session, body_id: str, tenant: Tenant) -> Body:
     """The body if `tenant` may see it (its dataset's, or its own without one), else 404."""
-    body = BodyRepository(s).get_visible(body_id, tenant)
-    if body is None:
-        raise NotFound(f"no body {body_id!r}")
-    return body
+    return found(BodyRepository(s).get_visible(body_id, tenant), "body", body_id)
 
 
 def measurements(body: Body, unit: str) -> MeasurementsOut:

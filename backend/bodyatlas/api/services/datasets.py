@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 
 from bodyatlas import jobs
 from bodyatlas.api.schemas import DatasetCreate, DatasetOut
-from bodyatlas.api.services import Conflict, NotFound, Unavailable
+from bodyatlas.api.services import Conflict, Unavailable, found
 from bodyatlas.settings import Settings, get_settings
 from bodyatlas.store.blobs import FolderBlobStore
 from bodyatlas.store.models import Dataset
@@ -21,10 +21,7 @@ log = logging.getLogger("bodyatlas.api")
 
 def get_dataset(s: Session, dataset_id: str, tenant: Tenant) -> Dataset:
     """The dataset if `tenant` may see it; another key's answers 404 like a missing one (no existence leak)."""
-    ds = DatasetRepository(s).get_visible(dataset_id, tenant)
-    if ds is None:
-        raise NotFound(f"no dataset {dataset_id!r}")
-    return ds
+    return found(DatasetRepository(s).get_visible(dataset_id, tenant), "dataset", dataset_id)
 
 
 def dataset_out(s: Session, ds: Dataset) -> DatasetOut:

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 from sqlalchemy.orm import Session
 
-from bodyatlas.api.services import Conflict, NotFound
+from bodyatlas.api.services import Conflict, found
 from bodyatlas.store.models import Job
 from bodyatlas.store.repositories import TERMINAL_JOB_STATES, BodyRepository, JobRepository, Tenant
 
 
 def get_job(s: Session, job_id: str, tenant: Tenant) -> Job:
-    job = JobRepository(s).get_visible(job_id, tenant)
-    if job is None:
-        raise NotFound(f"no job {job_id!r}")
-    return job
+    return found(JobRepository(s).get_visible(job_id, tenant), "job", job_id)
 
 
 def cancel_job(s: Session, job_id: str, tenant: Tenant) -> Job:

@@ -8,7 +8,8 @@ from urllib.parse import urlsplit
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import WebhookCreate
-from bodyatlas.errors import InputError, NotFound
+from bodyatlas.api.services import found
+from bodyatlas.errors import InputError
 from bodyatlas.store.models import WebhookSubscription
 from bodyatlas.store.repositories import Tenant, WebhookRepository
 
@@ -24,10 +25,7 @@ def create(s: Session, req: WebhookCreate, tenant: Tenant) -> WebhookSubscriptio
 
 
 def get(s: Session, sub_id: str, tenant: Tenant) -> WebhookSubscription:
-    sub = WebhookRepository(s).get(sub_id, tenant)
-    if sub is None:
-        raise NotFound(f"no webhook {sub_id!r}")
-    return sub
+    return found(WebhookRepository(s).get(sub_id, tenant), "webhook", sub_id)
 
 
 def delete(s: Session, sub_id: str, tenant: Tenant) -> None:
