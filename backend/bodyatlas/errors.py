@@ -39,3 +39,11 @@ class InputError(ValueError):
     a builtin's) is not about the request's input: 500 with no internals, the traceback in the log.
     A subclass of ValueError, so `except ValueError` in callers and tests still catches it.
     """
+
+
+class ConfigError(ValueError):
+    """A setting or option that names nothing known (a log format, ...): the deployment's mistake, not a request's.
+
+    Not an InputError: the API never answers it as a 422, a task never shows it as the user's fault;
+    it stops the start-up (or is a 500) with its sentence. A ValueError, as the settings' own checks are.
+    """

@@ -23,7 +23,7 @@ import uuid
 
 from celery.signals import after_setup_logger, after_setup_task_logger, before_task_publish, task_postrun, task_prerun
 
-from bodyatlas.errors import InputError
+from bodyatlas.errors import ConfigError
 
 request_id_var: contextvars.ContextVar[str | None] = contextvars.ContextVar("bodyatlas_request_id", default=None)
 job_id_var: contextvars.ContextVar[str | None] = contextvars.ContextVar("bodyatlas_job_id", default=None)
@@ -75,7 +75,7 @@ def formatter(fmt: str) -> logging.Formatter:
         return JsonFormatter()
     if fmt == "text":
         return logging.Formatter(TEXT_FORMAT)
-    raise InputError(f"unknown log format {fmt!r}: use json or text")
+    raise ConfigError(f"unknown log format {fmt!r}: use json or text")
 
 
 def _install(handler: logging.Handler, fmt: str) -> None:
