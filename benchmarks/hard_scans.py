@@ -37,7 +37,6 @@ random, at the ground-truth vertices plus 4 mm isotropic placement noise, moved 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -259,16 +258,9 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=5000)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for k in range(args.n):
-        scan, gt, meta = make_hard_scan(args.seed + k)
-        path = args.out / f"scan_{k:02d}.{'glb' if meta['kind'] == 'scene' else 'ply'}"
-        scan.export(path)
-        (args.out / f"scan_{k:02d}.landmarks.json").write_text(json.dumps(meta["landmarks"]))
-        np.savez(args.out / f"scan_{k:02d}.npz", ground_truth=gt, rotation=meta["rotation"],
-                 translation_mm=meta["translation_mm"], unit_mm=meta["unit_mm"])
-        print(f"{path.name}: {meta['kind']}, {meta['n_vertices']} points ({meta['n_clutter_points']} clutter), "
-              f"unit {meta['unit']}")
+    make_scans.write_scan_set(args.out, args.n, args.seed, make_hard_scan,
+                              lambda path, scan, meta: f"{path.name}: {meta['kind']}, {meta['n_vertices']} points "
+                                                       f"({meta['n_clutter_points']} clutter), unit {meta['unit']}")
     return 0
 
 

@@ -235,6 +235,25 @@ def to_canonical(points_scan: np.ndarray, meta: dict) -> np.ndarray:
     return (np.asarray(points_scan) * meta["unit_mm"] - meta["translation_mm"]) @ meta["rotation"]
 
 
+def save_scan(folder: Path, k: int, scan, gt: np.ndarray, meta: dict) -> Path:
+    """Write scan number `k` as scan_KK.ply (scan_KK.glb for a scene of several meshes), its landmarks
+    (.landmarks.json) and its truth (.npz: the ground-truth vertices and the placement `to_canonical` undoes)."""
+    path = folder / f"scan_{k:02d}.{'glb' if meta.get('kind') == 'scene' else 'ply'}"
+    scan.export(path)
+    (folder / f"scan_{k:02d}.landmarks.json").write_text(json.dumps(meta["landmarks"]))
+    np.savez(folder / f"scan_{k:02d}.npz", ground_truth=gt, rotation=meta["rotation"],
+             translation_mm=meta["translation_mm"], unit_mm=meta["unit_mm"])
+    return path
+
+
+def write_scan_set(folder: Path, n: int, seed: int, make, describe) -> None:
+    """Scans `make(seed)`, ..., `make(seed + n - 1)` saved in `folder`; a line `describe(path, scan, meta)` each."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for k in range(n):
+        scan, gt, meta = make(seed + k)
+        print(describe(save_scan(folder, k, scan, gt, meta), scan, meta))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=20)
@@ -242,14 +261,8 @@ def main(argv=None) -> int:
     p.add_argument("--vertices", type=int, default=200_000)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for k in range(args.n):
-        scan, gt, meta = make_scan(args.seed + k, args.vertices)
-        scan.export(args.out / f"scan_{k:02d}.ply")
-        (args.out / f"scan_{k:02d}.landmarks.json").write_text(json.dumps(meta["landmarks"]))
-        np.savez(args.out / f"scan_{k:02d}.npz", ground_truth=gt, rotation=meta["rotation"],
-                 translation_mm=meta["translation_mm"], unit_mm=meta["unit_mm"])
-        print(f"scan_{k:02d}: {len(scan.vertices)} vertices, unit {meta['unit']}")
+    write_scan_set(args.out, args.n, args.seed, lambda seed: make_scan(seed, args.vertices),
+                   lambda path, scan, meta: f"{path.stem}: {len(scan.vertices)} vertices, unit {meta['unit']}")
     return 0
 
 

@@ -18,13 +18,13 @@ and the clusters against the planted groups (adjusted Rand index).
 
 from __future__ import annotations
 
-import argparse
 import os
-import subprocess
 import sys
 import time
 
 import numpy as np
+
+from _common import commit, parser
 
 
 def plain_trustworthiness(X, Y, k: int = 10) -> float:
@@ -57,18 +57,14 @@ def timed(fn):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=100_000)
-    ap.add_argument("--k", type=int, default=300)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "reports", "spectra-scale.md"))
-    args = ap.parse_args(argv)
+    args = parser(__doc__, out="spectra-scale.md", n=100_000, k=300).parse_args(argv)
     from sklearn.decomposition import PCA
     from sklearn.manifold import trustworthiness
     from sklearn.metrics import adjusted_rand_score
 
     from bodyatlas.population.clusters import cluster_features
 
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    rev = commit()
     rng = np.random.default_rng(0)
     n, d = args.n, args.k
     truth = rng.integers(0, 6, n)

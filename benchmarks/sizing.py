@@ -15,18 +15,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "backend"))
-
-from bodyatlas.sizing.io import builtin_chart, read_population  # noqa: E402
-from bodyatlas.sizing.optimize import CoverageOptimizer  # noqa: E402
-from bodyatlas.sizing.recommend import recommend, recommend_many  # noqa: E402
-
-DATA = REPO.parent / "shared" / "data" / "ansur2"
+from _common import ANSUR
+from bodyatlas.sizing.io import builtin_chart, read_population
+from bodyatlas.sizing.optimize import CoverageOptimizer
+from bodyatlas.sizing.recommend import recommend, recommend_many
 
 
 def best_of(fn, repeat=5):
@@ -44,7 +39,7 @@ def main(argv=None) -> int:
     ap.add_argument("--splits", type=int, default=3)
     args = ap.parse_args(argv)
 
-    men = read_population(DATA / "ANSUR_II_MALE_train.csv")
+    men = read_population(ANSUR / "ANSUR_II_MALE_train.csv")
     rng = np.random.default_rng(0)
     print(f"recommendation throughput ({args.people:,} people resampled from ANSUR II men, +-5 mm noise)")
     for name in ("brand-a", "brand-b"):
@@ -67,7 +62,7 @@ def main(argv=None) -> int:
               f"{1e6 * one_med:.0f} us median; under 1 s: {'yes' if vec_best < 1.0 else 'NO'}")
 
     print(f"\noptimiser: local search vs greedy, fitted on 70 % / counted on the held-back 30 %, {args.splits} seeds")
-    women = read_population(DATA / "ANSUR_II_FEMALE_train.csv")
+    women = read_population(ANSUR / "ANSUR_II_FEMALE_train.csv")
     cases = [("men", men, ["chest_girth", "waist_girth"], [4, 4]),
              ("women", women, ["chest_girth", "waist_girth"], [4, 4]),
              ("men", men, ["neck_girth", "sleeve_length", "chest_girth", "waist_girth"], [1, 1.5, 4, 4])]

@@ -13,15 +13,14 @@ Writes the section between the `inertia` markers of `--out` (the rest is left al
 
 from __future__ import annotations
 
-import argparse
 import os
-import re
 import sys
 import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+from _common import parser, write_section  # noqa: E402
 from spectrum import MM_TO_M, commit, random_bodies  # noqa: E402
 
 BEGIN, END = "<!-- inertia:begin -->", "<!-- inertia:end -->"
@@ -34,11 +33,7 @@ def cpu(fn):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--k", type=int, default=300)
-    ap.add_argument("--bodies", type=int, default=2)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "reports", "spectra.md"))
-    args = ap.parse_args(argv)
+    args = parser(__doc__, out="spectra.md", k=300, bodies=2).parse_args(argv)
     from bodyatlas.body.template import load_template
     from bodyatlas.spectrum import solver
     from bodyatlas.spectrum.lbo import lbo_operator
@@ -76,13 +71,8 @@ def main(argv=None) -> int:
         "| body | mass | k (with zero modes) | cut c (1/m²) | found / counted below c | solve + check CPU s "
         "| check CPU s (warm) | check CPU s (cold) | warm check / solve | load |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |", *rows, "", END])
-    text = open(args.out).read()
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: section, text, flags=re.S)
-    else:
-        text = text.replace("## How to read it", section + "\n\n## How to read it", 1)
-    with open(args.out, "w") as fh:
-        fh.write(text)
+    write_section(args.out, section, BEGIN, END,
+                  otherwise=lambda text: text.replace("## How to read it", section + "\n\n## How to read it", 1))
     return 0
 
 
