@@ -17,13 +17,13 @@ matrix in `dims` order or a {name: array} mapping / PopulationTable.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from bodyatlas.population.clusters import cluster_features, order_labels
 from bodyatlas.population.scaling import zscores
+from bodyatlas.sizing.io import json_document
 from bodyatlas.sizing.model import SizeChart
 from bodyatlas.sizing.optimize import _per_dim
 from bodyatlas.units import MM_PER_UNIT, check_unit
@@ -36,10 +36,7 @@ def load_analysis(source) -> dict:
     f = p / "analysis.json" if p.is_dir() else p
     if not f.is_file():
         raise FileNotFoundError(f"{p} has no analysis.json: run `bodyatlas analyze ... --out {p}` first")
-    try:
-        data = json.loads(f.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{f} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    data = json_document(f.read_text(encoding="utf-8"), f)
     if not isinstance(data, dict) or not isinstance(data.get("clusters"), list):
         raise InputError(f"{f} has no 'clusters' list: is it a `bodyatlas analyze` result?")
     return data

@@ -104,12 +104,16 @@ def read_chart(source, unit: str | None = None) -> SizeChart:
     return chart_from_csv(text, unit=unit)
 
 
-def _chart_from_json_text(text: str, where: str) -> SizeChart:
+def json_document(text: str, where) -> object:
+    """`text` parsed as JSON, or InputError: "WHERE is not valid JSON (line N: the parser's reason)"."""
     try:
-        data = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{where} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return chart_from_dict(data)
+
+
+def _chart_from_json_text(text: str, where: str) -> SizeChart:
+    return chart_from_dict(json_document(text, where))
 
 
 def write_chart(chart: SizeChart, path, unit: str | None = None) -> Path:
@@ -284,10 +288,7 @@ def read_population(source, unit: str | None = None, gender: str | None = None) 
         pj = p / "population.json" if p.is_dir() else p
         if not pj.is_file():
             raise FileNotFoundError(f"{p} has no population.json: give a measurement CSV or a `bodyatlas synth` folder")
-        try:
-            data = json.loads(pj.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{pj} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        data = json_document(pj.read_text(encoding="utf-8"), pj)
         bodies = data.get("bodies") if isinstance(data, dict) else None
         if not isinstance(bodies, list):
             raise InputError(f"{pj} has no 'bodies' list")

@@ -104,7 +104,11 @@ class _Repo:
             setattr(obj, k, v)
         self.s.commit()
 
-    def _page(self, q, limit: int, offset: int):
+    def _page(self, q, limit: int, offset: int, **equal):
+        """One page of `q`'s rows and their total; `column=value` keeps the rows whose column equals a given value."""
+        for column, value in equal.items():
+            if value:
+                q = q.where(getattr(self.model, column) == value)
         total = self.s.scalar(select(func.count()).select_from(q.order_by(None).subquery()))
         return list(self.s.scalars(q.limit(limit).offset(offset))), int(total or 0)
 
@@ -140,14 +144,8 @@ class BodyRepository(_Repo):
 
     def page(self, dataset_id: str | None = None, state: str | None = None, source: str | None = None,
              limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
-        q = select(Body).where(visible_bodies(tenant)).order_by(Body.created_at, Body.id)
-        if dataset_id:
-            q = q.where(Body.dataset_id == dataset_id)
-        if state:
-            q = q.where(Body.state == state)
-        if source:
-            q = q.where(Body.source == source)
-        return self._page(q, limit, offset)
+        return self._page(select(Body).where(visible_bodies(tenant)).order_by(Body.created_at, Body.id), limit, offset,
+                          dataset_id=dataset_id, state=state, source=source)
 
     def list(self, dataset_id: str | None = None, limit: int = 100, offset: int = 0) -> list[Body]:
         return self.page(dataset_id, limit=limit, offset=offset)[0]
@@ -210,14 +208,8 @@ class JobRepository(_Repo):
 
     def page(self, dataset_id: str | None = None, state: str | None = None, kind: str | None = None,
              limit: int = 100, offset: int = 0, tenant: Tenant = ADMIN):
-        q = select(Job).where(visible_jobs(tenant)).order_by(Job.created_at.desc(), Job.id)
-        if dataset_id:
-            q = q.where(Job.dataset_id == dataset_id)
-        if state:
-            q = q.where(Job.state == state)
-        if kind:
-            q = q.where(Job.kind == kind)
-        return self._page(q, limit, offset)
+        return self._page(select(Job).where(visible_jobs(tenant)).order_by(Job.created_at.desc(), Job.id), limit,
+                          offset, dataset_id=dataset_id, state=state, kind=kind)
 
     def list(self, dataset_id: str | None = None, limit: int = 100, offset: int = 0) -> list[Job]:
         return self.page(dataset_id, limit=limit, offset=offset)[0]

@@ -122,15 +122,22 @@ def chart_etag(chart_id: str, version: int) -> str:
 _STALE = "the chart has changed since the ETag in If-Match (now {}): GET it again and apply the change to that"
 
 
-def replace_chart(s: Session, chart_id: str, spec: dict, tenant: Tenant, if_match=None) -> SizeChartOut:
-    """Replace a stored chart; `if_match(etag) -> bool` (the request's If-Match) must hold for its current ETag,
-    and the write is a compare-and-set on the version, so of two PUTs with the same ETag one gets 412."""
+def _writable(s: Session, chart_id: str, tenant: Tenant, if_match, refusal: str):
+    """The stored chart a PUT or DELETE may change: not a built-in (Conflict: "{chart_id} is a built-in chart
+    and cannot be " + refusal), and `if_match(etag)` holding for its current ETag when given (else 412)."""
     if chart_id in builtin_names():
-        raise Conflict(f"{chart_id} is a built-in chart and cannot be changed: create a copy instead")
+        raise Conflict(f"{chart_id} is a built-in chart and cannot be {refusal}")
     _, row = load_chart(s, chart_id, tenant)
     current = chart_etag(chart_id, row.version)
     if if_match is not None and not if_match(current):
         raise PreconditionFailed(_STALE.format(current))
+    return row
+
+
+def replace_chart(s: Session, chart_id: str, spec: dict, tenant: Tenant, if_match=None) -> SizeChartOut:
+    """Replace a stored chart; `if_match(etag) -> bool` (the request's If-Match) must hold for its current ETag,
+    and the write is a compare-and-set on the version, so of two PUTs with the same ETag one gets 412."""
+    row = _writable(s, chart_id, tenant, if_match, "changed: create a copy instead")
     chart = chart_from_dict(spec)
     if not SizeChartRepository(s).update_at_version(chart_id, row.version, name=chart.name, spec=chart.to_dict(),
                                                     version=row.version + 1, updated_at=utcnow()):
@@ -141,12 +148,7 @@ def replace_chart(s: Session, chart_id: str, spec: dict, tenant: Tenant, if_matc
 
 
 def delete_chart(s: Session, chart_id: str, tenant: Tenant, if_match=None) -> None:
-    if chart_id in builtin_names():
-        raise Conflict(f"{chart_id} is a built-in chart and cannot be deleted")
-    _, row = load_chart(s, chart_id, tenant)
-    current = chart_etag(chart_id, row.version)
-    if if_match is not None and not if_match(current):
-        raise PreconditionFailed(_STALE.format(current))
+    row = _writable(s, chart_id, tenant, if_match, "deleted")
     if not SizeChartRepository(s).delete(chart_id, row.version if if_match is not None else None) \
             and if_match is not None:
         raise PreconditionFailed(_STALE.format("a newer version"))
