@@ -11,7 +11,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "backend" / "bodyatlas"
 CORE = ("body", "fitting", "spectrum", "manifold", "population", "sizing", "geometry")
-NOT_FOR_THE_CORE = ("store", "worker", "api", "settings", "commands", "jobs")
+NOT_FOR_THE_CORE = ("store", "worker", "api", "settings", "commands", "jobs", "cli", "observability", "webhooks")
+SHARED = ("errors", "units")  # leaves every layer may import: they import nothing but each other
 
 
 def module_name(path: Path) -> str:
@@ -122,7 +123,18 @@ def test_the_worker_does_not_import_the_api():
 
 def test_the_core_imports_no_service_code():
     bad = sorted((m, t) for m, ts in graph().items() if layer(m) in CORE for t in ts if layer(t) in NOT_FOR_THE_CORE)
-    assert not bad, f"core -> store/worker/api/settings imports: {bad}"
+    assert not bad, f"core -> service imports ({', '.join(NOT_FOR_THE_CORE)}): {bad}"
+
+
+def test_every_part_of_the_package_has_a_layer():
+    """A new top-level package or module must be placed (core, service or shared) before the rules above see it."""
+    unplaced = sorted({layer(m) for m in graph()} - {""} - set(CORE) - set(NOT_FOR_THE_CORE) - set(SHARED))
+    assert not unplaced, f"place these in CORE, NOT_FOR_THE_CORE or SHARED: {unplaced}"
+
+
+def test_the_shared_leaves_import_only_each_other():
+    bad = sorted((m, t) for m, ts in graph().items() if layer(m) in SHARED for t in ts if layer(t) not in SHARED)
+    assert not bad, f"errors/units import: {bad}"
 
 
 def test_no_import_cycles():
