@@ -8,7 +8,7 @@ FRONT_SRC := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html 
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock lock-check compose-test
+.PHONY: install backend frontend warmup run test test-fast chromium clean audit lock lock-check compose-test api-types
 
 install: backend frontend warmup
 
@@ -34,6 +34,14 @@ frontend/dist/index.html: frontend/node_modules/.stamp $(FRONT_SRC)
 	cd frontend && npm run build
 
 frontend: frontend/dist/index.html
+
+# frontend/src/api/types.ts from the app's OpenAPI document (openapi-typescript); tests/unit/test_api_types.py
+# fails while the committed file differs from a fresh generation.
+api-types: $(STAMP) frontend/node_modules/.stamp
+	mkdir -p var
+	BODYATLAS_DATA_DIR=$$(mktemp -d) BODYATLAS_DEMO_ON_START=false $(PY) -c \
+		"import json; from bodyatlas.api.app import create_app; print(json.dumps(create_app().openapi()))" > var/openapi.json
+	cd frontend && npm run --silent api-types
 
 # Builds Anny's caches and the template once per machine (about 3 minutes the first time).
 warmup: $(STAMP)

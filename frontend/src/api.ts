@@ -1,4 +1,6 @@
 // Typed client of the BodyAtlas REST API (/api/v1). Lengths are millimetres unless a `unit` says otherwise.
+import type { components } from "./api/types";
+
 export const API = "/api/v1";
 
 /** The server has no such route (yet): pages show a "not available yet" state instead of breaking. */
@@ -17,36 +19,18 @@ export class ApiError extends Error {
 }
 
 // ------------------------------------------------------------------ types
+// The API's own models come from its OpenAPI document: api/types.ts is generated (`make api-types`,
+// openapi-typescript) and a test checks it against the running app's /openapi.json.
+type Schemas = components["schemas"];
+
 export type JobState = "PENDING" | "STARTED" | "PROGRESS" | "SUCCESS" | "FAILURE" | "REVOKED" | string;
 export const FINAL_STATES = ["SUCCESS", "FAILURE", "REVOKED", "CANCELLED"];
 
-export interface Job {
-  id: string;
-  kind: string;
-  state: JobState;
-  progress: number;
-  message: string | null;
-  error: string | null;
-  body_id: string | null;
-  dataset_id?: string | null;
-  created_at?: string;
-  finished_at?: string | null;
-}
+export type Job = Schemas["JobOut"];
 
 export type DatasetKind = "scans" | "measurements" | "synthetic";
 
-export interface Dataset {
-  id: string;
-  name: string;
-  kind: DatasetKind | string;
-  created_at: string;
-  /** bodies per state, e.g. {SUCCESS: 40, FAILURE: 2} */
-  bodies?: Record<string, number>;
-  n_bodies?: number;
-  progress?: number;
-  latest_analysis_id?: string | null;
-  [k: string]: unknown;
-}
+export type Dataset = Schemas["DatasetOut"];
 
 export interface Page<T> {
   items: T[];
@@ -56,53 +40,22 @@ export interface Page<T> {
 }
 
 /** A girth's tape on the body, as the server measures it (template frame: mm, Z up, the face towards -Y). */
-export interface TapeLoop { origin: number[]; normal: number[]; points: number[][]; length: number }
-export interface MeasurementLoops { body_id: string; unit: "mm"; frame: string; loops: Record<string, TapeLoop> }
+export type TapeLoop = Schemas["TapeLoop"];
+export type MeasurementLoops = Schemas["MeasurementLoopsOut"];
 
-export interface Body {
-  id: string;
-  dataset_id: string | null;
-  source: string;
-  gender: string | null;
-  state: string;
-  measurements: Record<string, number> | null;
-  error: string | null;
-  created_at: string;
-  name?: string | null;
-  report?: Record<string, unknown> | null;
-  [k: string]: unknown;
-}
+export type Body = Schemas["BodyOut"];
 
-/** One body segment's inertial data (GET /bodies/{id}/inertia, unit mm: lengths in mm, body frame Z up). */
-export interface SegmentInertia {
-  parent: string | null;
-  volume_l: number;
-  mass_kg: number;
-  mass_fraction: number;
-  density_kg_m3: number;
-  com_mm: [number, number, number];
-  inertia_kg_m2: number[][];
-  principal_moments_kg_m2: number[];
-  [k: string]: unknown;
-}
+/** One body segment's inertial data (GET /bodies/{id}/inertia, unit mm: lengths in mm, body frame Z up); the
+ * length keys are named by the unit (`com_mm`), which the schema cannot spell. */
+export type SegmentInertia = Schemas["SegmentInertiaOut"] & { com_mm: [number, number, number] };
 
 /** A body's inertial model: 14 segments, whole-body mass, COM (mm, body frame: Z up, X left, face -Y). */
-export interface Inertia {
-  body_id: string;
-  unit: "mm";
-  mass_kg: number;
-  volume_l: number;
+export type Inertia = Schemas["InertiaOut"] & {
   com_mm: [number, number, number];
-  inertia_kg_m2: number[][];
-  density: { source: string; kg_m3: Record<string, number> };
-  frame: string;
   segments: Record<string, SegmentInertia>;
-}
+};
 
-export interface QueuedBody {
-  job: Job;
-  body: Body;
-}
+export type QueuedBody = Schemas["QueuedBody"];
 
 /** One uploaded file's (or CSV row's) outcome. */
 export interface UploadResult {

@@ -187,7 +187,7 @@ export const datasetsPage: Page = {
           const b = idOf(o, "body");
           if (b) uploaded.push(b);
           const j = idOf(o, "job");
-          if (j) jobsById.set(j, { id: j, kind: "", state: "PENDING", progress: 0, message: null, error: null, body_id: idOf(o, "body") });
+          if (j) jobsById.set(j, { id: j, kind: "", state: "PENDING", progress: 0, message: null, error: null, body_id: idOf(o, "body"), created_at: "" });
         }
         bar.set(1, "sent");
         result.textContent = ds.kind === "scans" ? (ok.length ? "queued for fitting" : "rejected") : `${ok.length} rows queued`;
