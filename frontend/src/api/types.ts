@@ -60,7 +60,8 @@ export interface paths {
   "/api/v1/datasets": {
     /**
      * List Datasets
-     * @description The key's datasets (an admin key's: all), newest first.
+     * @description The key's datasets (an admin key's: all), newest first; with `updated_since`, those created since or
+     * whose bodies, jobs or analyses changed since.
      */
     get: operations["datasets_list_datasets"];
     /**
@@ -128,7 +129,8 @@ export interface paths {
   "/api/v1/bodies": {
     /**
      * List Bodies
-     * @description The key's bodies (an admin key's: all), optionally of one dataset, state or source.
+     * @description The key's bodies (an admin key's: all), optionally of one dataset, state or source, or only those
+     * changed (state, stage, measurements, mesh) since `updated_since`.
      */
     get: operations["bodies_list_bodies"];
   };
@@ -200,8 +202,9 @@ export interface paths {
   "/api/v1/bodies/{body_id}/inertia.xml": {
     /**
      * Body Inertia Mjcf
-     * @description The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
-     * the joint centres) with their masses and full inertia tensors; metres, Z up.
+     * @description The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free; at each joint centre
+     * one limited hinge per anatomical motion, AAOS ranges of motion) with their masses and full inertia
+     * tensors; metres, Z up.
      */
     get: operations["bodies_inertia_mjcf"];
   };
@@ -215,7 +218,8 @@ export interface paths {
   "/api/v1/jobs": {
     /**
      * List Jobs
-     * @description The key's jobs (an admin key's: all), newest first, optionally of one dataset, state or kind.
+     * @description The key's jobs (an admin key's: all), newest first, optionally of one dataset, state or kind, or only
+     * those changed (progress, state, result) since `updated_since`.
      */
     get: operations["jobs_list_jobs"];
   };
@@ -240,7 +244,8 @@ export interface paths {
   "/api/v1/size-charts": {
     /**
      * List Charts
-     * @description Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones.
+     * @description Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones; with
+     * `updated_since`, only the stored charts created or replaced (PUT) since (the built-ins never change).
      */
     get: operations["size_charts_list_charts"];
     /**
@@ -289,9 +294,18 @@ export interface paths {
   "/api/v1/size-charts/{chart_id}/chart.xlsx": {
     /**
      * Get Chart Xlsx
-     * @description The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers).
+     * @description The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers); with `dataset_id`, a second
+     * worksheet "Grading": per size the people and each measurement's mean, SD and grade on that dataset.
      */
     get: operations["size_charts_get_chart_xlsx"];
+  };
+  "/api/v1/size-charts/{chart_id}/grading.csv": {
+    /**
+     * Get Grading Csv
+     * @description The chart's grading table on a dataset as CSV (a PLM spec sheet's grading): the people per size, then per
+     * measurement its mean, SD and grade per size, in `unit` (the chart's by default).
+     */
+    get: operations["size_charts_get_grading_csv"];
   };
   "/api/v1/size-charts/import": {
     /**
@@ -343,6 +357,30 @@ export interface paths {
      * a few array operations per request.
      */
     post: operations["size_charts_recommend"];
+  };
+  "/api/v1/fit-models": {
+    /**
+     * Queue
+     * @description Queue the fit model of every size of a chart on a dataset's bodies: the vertex mean of the people each
+     * size fits (first size that fits, as in evaluate), measured, and their medoid. Poll GET /fit-models/{job_id}.
+     */
+    post: operations["fit_models_queue"];
+  };
+  "/api/v1/fit-models/{job_id}": {
+    /**
+     * Result
+     * @description The job's state and, once done, per size: its people (`n`, `body_ids`), the vertex-mean body
+     * (`representative_body_id`, its `measurements` in mm and whether each chart dim is `inside` the size's
+     * bracket), the medoid (`medoid_body_id`, `medoid_measurements`), the members' mean and the GLB's URL.
+     */
+    get: operations["fit_models_result"];
+  };
+  "/api/v1/fit-models/{job_id}/sizes/{label}/mesh.{fmt}": {
+    /**
+     * Mesh
+     * @description One size's fit model as a mesh: glb (Y up, m, feet on the floor), ply or obj (Z up, mm), with an ETag.
+     */
+    get: operations["fit_models_mesh"];
   };
   "/api/v1/webhooks": {
     /** List Webhooks */
@@ -538,6 +576,11 @@ export interface components {
        * Format: date-time
        */
       created_at: string;
+      /**
+       * Updated At
+       * @description last change (state, stage, results): what `updated_since` compares
+       */
+      updated_at?: string | null;
     };
     /** Body_uploads_scans */
     Body_uploads_scans: {
@@ -752,6 +795,24 @@ export interface components {
       /** Error */
       error?: string | null;
     };
+    /** FitModelsRequest */
+    FitModelsRequest: {
+      /**
+       * Chart Id
+       * @description a built-in chart (brand-a, brand-b) or a stored one
+       */
+      chart_id: string;
+      /** Dataset Id */
+      dataset_id: string;
+      /**
+       * Strict
+       * @description strict rule: no allowance
+       * @default false
+       */
+      strict?: boolean;
+      /** Gender */
+      gender?: ("male" | "female") | null;
+    };
     /** HTTPValidationError */
     HTTPValidationError: {
       /** Detail */
@@ -863,7 +924,7 @@ export interface components {
       id: string;
       /**
        * Kind
-       * @description body_pipeline | analysis | optimize_chart | size_curve | enrich | generate_demo_body
+       * @description body_pipeline | analysis | optimize_chart | size_curve | fit_models | enrich | generate_demo_body
        */
       kind: string;
       /**
@@ -915,6 +976,11 @@ export interface components {
       started_at?: string | null;
       /** Finished At */
       finished_at?: string | null;
+      /**
+       * Updated At
+       * @description last change (state, progress, result): what `updated_since` compares
+       */
+      updated_at?: string | null;
     };
     /** MarketMarginal */
     MarketMarginal: {
@@ -1306,10 +1372,18 @@ export interface components {
       allowance: {
         [key: string]: number;
       };
-      /** Sizes */
+      /**
+       * Sizes
+       * @description label, ranges, representative?, and `designation`: the size's EN 13402-3 designation (`96-80`), its control dims' body measures in whole cm (range centres), primary first
+       */
       sizes: {
           [key: string]: unknown;
         }[];
+      /**
+       * Designation Dims
+       * @description the control dimensions of the designations, primary first: `meta.designation_dims` when the chart gives them, else its dims with an EN 13402-1 body dimension, in order; empty: no designations
+       */
+      designation_dims?: string[];
       /**
        * Effective Width
        * @description max - (min - allowance) per dim
@@ -1917,11 +1991,14 @@ export interface operations {
   };
   /**
    * List Datasets
-   * @description The key's datasets (an admin key's: all), newest first.
+   * @description The key's datasets (an admin key's: all), newest first; with `updated_since`, those created since or
+   * whose bodies, jobs or analyses changed since.
    */
   datasets_list_datasets: {
     parameters: {
       query?: {
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -2149,6 +2226,8 @@ export interface operations {
       query?: {
         state?: "PENDING" | "RUNNING" | "SUCCESS" | "FAILURE" | "CANCELLED";
         source?: "demo" | "scan" | "row" | "enriched" | "representative";
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -2217,7 +2296,9 @@ export interface operations {
     parameters: {
       query?: {
         state?: "PENDING" | "STARTED" | "SUCCESS" | "FAILURE" | "REVOKED";
-        kind?: "body_pipeline" | "analysis" | "optimize_chart" | "size_curve" | "enrich" | "generate_demo_body";
+        kind?: "body_pipeline" | "analysis" | "optimize_chart" | "size_curve" | "fit_models" | "enrich" | "generate_demo_body";
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -2718,7 +2799,8 @@ export interface operations {
   };
   /**
    * List Bodies
-   * @description The key's bodies (an admin key's: all), optionally of one dataset, state or source.
+   * @description The key's bodies (an admin key's: all), optionally of one dataset, state or source, or only those
+   * changed (state, stage, measurements, mesh) since `updated_since`.
    */
   bodies_list_bodies: {
     parameters: {
@@ -2726,6 +2808,8 @@ export interface operations {
         dataset_id?: string | null;
         state?: "PENDING" | "RUNNING" | "SUCCESS" | "FAILURE" | "CANCELLED";
         source?: "demo" | "scan" | "row" | "enriched" | "representative";
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -3121,7 +3205,7 @@ export interface operations {
       query?: {
         /** @description GLB only: add the inertial model */
         inertia?: boolean;
-        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `dempster`. */
+        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `living`. */
         density?: string;
         /** @description `blender`, `clo` (CLO 3D / Browzwear), `unity`: the frame that tool imports right (Y up, or Z up for Blender's PLY; m, cm for CLO; feet on the floor; normals; skin only); `native`: Z up mm as stored (GLB: Y up m, body origin). Without it: GLB feet on the floor, PLY/OBJ native. */
         preset?: ("native" | "blender" | "clo" | "unity") | null;
@@ -3295,7 +3379,7 @@ export interface operations {
   bodies_inertia: {
     parameters: {
       query?: {
-        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `dempster`. */
+        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `living`. */
         density?: string;
         unit?: "mm" | "cm" | "in";
       };
@@ -3368,13 +3452,14 @@ export interface operations {
   };
   /**
    * Body Inertia Mjcf
-   * @description The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free, ball joints at
-   * the joint centres) with their masses and full inertia tensors; metres, Z up.
+   * @description The body as a MuJoCo model (MJCF): the 14 segments as a kinematic tree (trunk free; at each joint centre
+   * one limited hinge per anatomical motion, AAOS ranges of motion) with their masses and full inertia
+   * tensors; metres, Z up.
    */
   bodies_inertia_mjcf: {
     parameters: {
       query?: {
-        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `dempster`. */
+        /** @description `living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 functional residual capacity from the body's stature and gender, age 30), `dempster` (Dempster's cadaver density per segment, after Winter 2009) or one whole-body density in kg/m^3 (500-2000), e.g. `1000`. Default `living`. */
         density?: string;
       };
       path: {
@@ -3548,14 +3633,17 @@ export interface operations {
   };
   /**
    * List Jobs
-   * @description The key's jobs (an admin key's: all), newest first, optionally of one dataset, state or kind.
+   * @description The key's jobs (an admin key's: all), newest first, optionally of one dataset, state or kind, or only
+   * those changed (progress, state, result) since `updated_since`.
    */
   jobs_list_jobs: {
     parameters: {
       query?: {
         dataset_id?: string | null;
         state?: "PENDING" | "STARTED" | "SUCCESS" | "FAILURE" | "REVOKED";
-        kind?: "body_pipeline" | "analysis" | "optimize_chart" | "size_curve" | "enrich" | "generate_demo_body";
+        kind?: "body_pipeline" | "analysis" | "optimize_chart" | "size_curve" | "fit_models" | "enrich" | "generate_demo_body";
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -3777,11 +3865,14 @@ export interface operations {
   };
   /**
    * List Charts
-   * @description Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones.
+   * @description Built-in charts (brand-a, brand-b: the seed's Tables 4 and 5) first, then the key's stored ones; with
+   * `updated_since`, only the stored charts created or replaced (PUT) since (the built-ins never change).
    */
   size_charts_list_charts: {
     parameters: {
       query?: {
+        /** @description RFC 3339 date-time with an offset (`2026-12-17T09:30:00Z`, `2026-12-17T10:30:00%2B01:00`): only the items created or changed at or after it, in the list's usual order and pages. Poll with the time your previous poll started (by the server's clock: its `Date` header) less a few seconds. Deleted items are not listed; a naive time, a date alone or a Unix number is a 422. */
+        updated_since?: string | null;
         /** @description items per page */
         limit?: number;
         /** @description items to skip */
@@ -4320,13 +4411,16 @@ export interface operations {
   };
   /**
    * Get Chart Xlsx
-   * @description The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers).
+   * @description The chart as an XLSX spec sheet (the layout of spec.csv, numbers as numbers); with `dataset_id`, a second
+   * worksheet "Grading": per size the people and each measurement's mean, SD and grade on that dataset.
    */
   size_charts_get_chart_xlsx: {
     parameters: {
       query?: {
         unit?: ("mm" | "cm" | "in") | null;
         layout?: "values" | "grades";
+        /** @description add a Grading worksheet: the chart's grading table on this dataset's measured bodies */
+        dataset_id?: string | null;
       };
       path: {
         chart_id: string;
@@ -4359,6 +4453,86 @@ export interface operations {
       };
       /** @description no such resource for this key (another key's answers the same) */
       404: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the resource is not in a state for this (not finished yet, a built-in, already ended) */
+      409: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description invalid input, with the reason */
+      422: {
+        content: {
+          "application/problem+json": components["schemas"]["ValidationErrorOut"];
+        };
+      };
+      /** @description rate limit exceeded (Retry-After says when to retry) */
+      429: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the request took longer than the request timeout */
+      504: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+    };
+  };
+  /**
+   * Get Grading Csv
+   * @description The chart's grading table on a dataset as CSV (a PLM spec sheet's grading): the people per size, then per
+   * measurement its mean, SD and grade per size, in `unit` (the chart's by default).
+   */
+  size_charts_get_grading_csv: {
+    parameters: {
+      query: {
+        dataset_id: string;
+        unit?: ("mm" | "cm" | "in") | null;
+        delimiter?: "," | ";" | "tab";
+        decimal?: "." | ",";
+      };
+      path: {
+        chart_id: string;
+      };
+    };
+    responses: {
+      /** @description Successful Response */
+      200: {
+        content: {
+          "text/csv": unknown;
+        };
+      };
+      /** @description a malformed Content-Length or a Host header not allowed */
+      400: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no API key, or one that is not valid or revoked */
+      401: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description a keyless request off loopback to an open server, or a browser's cross-site write */
+      403: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no such resource for this key (another key's answers the same) */
+      404: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the resource is not in a state for this (not finished yet, a built-in, already ended) */
+      409: {
         content: {
           "application/problem+json": components["schemas"]["ErrorOut"];
         };
@@ -4854,6 +5028,257 @@ export interface operations {
       };
       /** @description the request body is over the limit */
       413: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description invalid input, with the reason */
+      422: {
+        content: {
+          "application/problem+json": components["schemas"]["ValidationErrorOut"];
+        };
+      };
+      /** @description rate limit exceeded (Retry-After says when to retry) */
+      429: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the request took longer than the request timeout */
+      504: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+    };
+  };
+  /**
+   * Queue
+   * @description Queue the fit model of every size of a chart on a dataset's bodies: the vertex mean of the people each
+   * size fits (first size that fits, as in evaluate), measured, and their medoid. Poll GET /fit-models/{job_id}.
+   */
+  fit_models_queue: {
+    requestBody: {
+      content: {
+        "application/json": components["schemas"]["FitModelsRequest"];
+      };
+    };
+    responses: {
+      /** @description queued */
+      202: {
+        headers: {
+          /** @description the job (or resource) to poll for progress */
+          Location?: string;
+          /** @description seconds to wait before polling it */
+          "Retry-After"?: string;
+        };
+        content: {
+          "application/json": components["schemas"]["JobOut"];
+        };
+      };
+      /** @description a malformed Content-Length or a Host header not allowed */
+      400: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no API key, or one that is not valid or revoked */
+      401: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description a keyless request off loopback to an open server, or a browser's cross-site write */
+      403: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no such resource for this key (another key's answers the same) */
+      404: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the resource is not in a state for this (not finished yet, a built-in, already ended) */
+      409: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the request body is over the limit */
+      413: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description invalid input, with the reason */
+      422: {
+        content: {
+          "application/problem+json": components["schemas"]["ValidationErrorOut"];
+        };
+      };
+      /** @description rate limit exceeded (Retry-After says when to retry) */
+      429: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the task queue is unreachable, or a part of the core this needs is not built */
+      503: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the request took longer than the request timeout */
+      504: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+    };
+  };
+  /**
+   * Result
+   * @description The job's state and, once done, per size: its people (`n`, `body_ids`), the vertex-mean body
+   * (`representative_body_id`, its `measurements` in mm and whether each chart dim is `inside` the size's
+   * bracket), the medoid (`medoid_body_id`, `medoid_measurements`), the members' mean and the GLB's URL.
+   */
+  fit_models_result: {
+    parameters: {
+      path: {
+        job_id: string;
+      };
+    };
+    responses: {
+      /** @description Successful Response */
+      200: {
+        content: {
+          "application/json": {
+            [key: string]: unknown;
+          };
+        };
+      };
+      /** @description a malformed Content-Length or a Host header not allowed */
+      400: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no API key, or one that is not valid or revoked */
+      401: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description a keyless request off loopback to an open server, or a browser's cross-site write */
+      403: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no such resource for this key (another key's answers the same) */
+      404: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description rate limit exceeded (Retry-After says when to retry) */
+      429: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the request took longer than the request timeout */
+      504: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+    };
+  };
+  /**
+   * Mesh
+   * @description One size's fit model as a mesh: glb (Y up, m, feet on the floor), ply or obj (Z up, mm), with an ETag.
+   */
+  fit_models_mesh: {
+    parameters: {
+      query?: {
+        /** @description the vertex mean of the size's people, or their medoid (a real person) */
+        body?: "average" | "medoid";
+        /** @description `blender`, `clo` (CLO 3D / Browzwear), `unity`: the frame that tool imports right (Y up, or Z up for Blender's PLY; m, cm for CLO; feet on the floor; normals; skin only); `native`: Z up mm as stored (GLB: Y up m, body origin). Without it: GLB feet on the floor, PLY/OBJ native. */
+        preset?: ("native" | "blender" | "clo" | "unity") | null;
+        /** @description Up axis (PLY/OBJ; a GLB is Y up by the glTF spec) */
+        up?: ("y" | "z") | null;
+        /** @description Length unit (PLY/OBJ; a GLB is metres) */
+        unit?: ("m" | "cm" | "mm") | null;
+        /** @description Feet on the floor: the skin's lowest point at 0 on the up axis, centred horizontally on the skin's bounding box */
+        floor?: boolean | null;
+        /** @description Vertex normals (OBJ `vn`, PLY nx/ny/nz; a GLB always has them) */
+        normals?: boolean | null;
+        /** @description Drop eyes, teeth and tongue (template components 1-3): 13,348 vertices in template order */
+        skin_only?: boolean | null;
+      };
+      path: {
+        job_id: string;
+        label: string;
+        /** @description glb (Y up, m, feet on the floor), ply or obj (Z up, mm) */
+        fmt: "ply" | "obj" | "glb";
+      };
+    };
+    responses: {
+      /** @description Successful Response */
+      200: {
+        headers: {
+          /** @description the representation's version: send it in If-None-Match (304) or, for a chart, If-Match (412 when stale) */
+          ETag?: string;
+        };
+        content: {
+          "application/octet-stream": unknown;
+          "text/plain": unknown;
+          "model/gltf-binary": unknown;
+        };
+      };
+      /** @description If-None-Match names the current ETag: no body */
+      304: {
+        headers: {
+          /** @description the representation's version: send it in If-None-Match (304) or, for a chart, If-Match (412 when stale) */
+          ETag?: string;
+        };
+        content: never;
+      };
+      /** @description a malformed Content-Length or a Host header not allowed */
+      400: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no API key, or one that is not valid or revoked */
+      401: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description a keyless request off loopback to an open server, or a browser's cross-site write */
+      403: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description no such resource for this key (another key's answers the same) */
+      404: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description the resource is not in a state for this (not finished yet, a built-in, already ended) */
+      409: {
+        content: {
+          "application/problem+json": components["schemas"]["ErrorOut"];
+        };
+      };
+      /** @description a stored file of this resource is missing from the blob store */
+      410: {
         content: {
           "application/problem+json": components["schemas"]["ErrorOut"];
         };
