@@ -173,13 +173,15 @@ def test_how_many_sizes_runs_the_curve_and_plots_one_point_per_size(server, twel
     brand_a = api(server, "GET", "/size-charts/brand-a")  # chart 1: its dims and unit prefill the panel
     assert r["prefilled"]["dims"] == ", ".join(brand_a["dims"][:4]) and r["prefilled"]["unit"] == brand_a["unit"]
     jobs = api(server, "GET", f"/datasets/{twelve['dataset_id']}/jobs?limit=50")["items"]
-    job = next(j for j in jobs if j["kind"] == "size_curve")
+    job = next(j for j in jobs if j["kind"] == "size_curve" and len((j["result"] or {}).get("rows", [])) == 5)
     assert job["state"] == "SUCCESS" and job["result"]["n"] >= 11 and job["result"]["width"] == [4, 4], job
     rows = job["result"]["rows"]
     assert [p["k"] for p in r["points"]] == [1, 2, 3, 4, 5] == [row["n_sizes"] for row in rows]
     assert [p["fit"] for p in r["points"]] == pytest.approx([row["fit"] for row in rows])
-    assert r["points"][-1]["fit"] > r["points"][0]["fit"]  # more sizes fit more of the held-out people
-    assert r["points"][-1]["cy"] < r["points"][0]["cy"]  # and the line is drawn rising
+    # more sizes fit more of the people they were chosen for (the held-out share is 4 people: it may tie)
+    assert rows[-1]["train_fit"] > rows[0]["train_fit"], rows
+    assert r["points"][-1]["fit"] >= r["points"][0]["fit"]
+    assert (r["points"][-1]["cy"] < r["points"][0]["cy"]) == (r["points"][-1]["fit"] > r["points"][0]["fit"])
     assert r["band"] and len(r["table"]) == 5
     assert r["table"][0][1] == f"{100 * rows[0]['fit']:.1f}"
     assert 100 in r["progressSeen"], r["progressSeen"]  # the bar followed the job to its end
