@@ -143,6 +143,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
 
     from bodyatlas.commands.analyze import analyze_population
+    from bodyatlas.commands.common import progress_bar
+    from bodyatlas.manifold.registry import EMBEDDINGS
     from bodyatlas.manifold.sheet import compare_methods, plot_sheet
 
     pop = Path(args.population) if args.population else synth(work, args.men, args.women)
@@ -158,7 +160,8 @@ def main() -> None:
     spectra = np.load(work / "analysis" / f"spectra-mds-{args.k}.npz")["spectra"]
     men = np.flatnonzero(genders == "male")
     methods = [m for m in args.sheet_methods.split(",") if m] or None
-    sheet = compare_methods(spectra[men], labels=labels[men], methods=methods, n_components=2)
+    with progress_bar("maps", len(methods) if methods else len(EMBEDDINGS), "map") as progress:
+        sheet = compare_methods(spectra[men], labels=labels[men], methods=methods, n_components=2, progress=progress)
     plot_sheet(sheet, labels[men], work / "analysis" / "sheet.png",
                title=f"maps of {len(men)} men's MDS spectra (k={args.k}), coloured by Ward cluster")
 

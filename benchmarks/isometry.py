@@ -121,6 +121,7 @@ def main(argv=None) -> int:
 
     from bodyatlas.body.export import export_mesh  # noqa: F401  (same frame as the rest of the tool)
     from bodyatlas.body.template import load_template
+    from bodyatlas.commands.common import progress_bar
     from bodyatlas.spectrum import batch_spectra
 
     out = Path(args.out)
@@ -139,10 +140,12 @@ def main(argv=None) -> int:
         if cached is not None:
             spectra[op], body_spectra[op] = cached[f"posture_{op}"], cached[f"bodies_{op}"]
             continue
-        spectra[op] = batch_spectra(stack, faces, op, args.k, n_jobs=2, progress=True)
+        with progress_bar(f"{op} postures", len(stack), "body") as progress:
+            spectra[op] = batch_spectra(stack, faces, op, args.k, n_jobs=2, progress=progress)
         print(f"{op}: {len(stack)} postures, k={args.k}, {time.perf_counter() - t0:.1f} s")
         t0 = time.perf_counter()
-        body_spectra[op] = batch_spectra(bodies, faces, op, args.k, n_jobs=2, progress=True)
+        with progress_bar(f"{op} bodies", len(bodies), "body") as progress:
+            body_spectra[op] = batch_spectra(bodies, faces, op, args.k, n_jobs=2, progress=progress)
         print(f"{op}: {len(bodies)} different bodies, k={args.k}, {time.perf_counter() - t0:.1f} s")
     if args.cache and cached is None:
         np.savez(args.cache, **{f"posture_{op}": spectra[op] for op in spectra},

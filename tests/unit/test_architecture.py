@@ -160,3 +160,47 @@ def test_bodyatlas_raises_input_errors_not_plain_value_errors():
                 if isinstance(target, ast.Name) and target.id == "ValueError":
                     bad.append(f"{name}:{node.lineno}")
     assert not bad, f"raise InputError (bodyatlas.errors) instead of ValueError at: {bad}"
+
+
+# the core takes arguments and a `progress(fraction, message)` callback: the CLI draws the bars, the worker
+# reports job progress, settings are read by the service and passed in
+NOT_IN_THE_CORE = {"tqdm": "a progress bar (take a progress callback)", "print": "printing (return or report it)",
+                   "os.environ": "the environment (take an argument)", "os.getenv": "the environment (take an argument)",
+                   "get_settings": "settings (take an argument)", "pydantic_settings": "settings (take an argument)"}
+# the one environment read left: the folder of derived, rebuildable caches (template arrays, joint regressor),
+# read where `load_template()` is called with no arguments all over the package
+ENVIRONMENT_READS_ALLOWED = {"bodyatlas.body.template"}
+
+
+def _core_uses(path: Path) -> list[tuple[int, str]]:
+    found = []
+    for node in _runtime_nodes(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name.split(".")[0]) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            found.append((node.lineno, (node.module or "").split(".")[0]))
+            found += [(node.lineno, a.name) for a in node.names if a.name == "get_settings"]
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("print", "get_settings"):
+            found.append((node.lineno, node.func.id))
+        elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "os":
+            found.append((node.lineno, f"os.{node.attr}"))
+    return [(line, what) for line, what in found if what in NOT_IN_THE_CORE]
+
+
+def test_the_core_draws_no_bars_prints_nothing_and_reads_no_settings():
+    bad = []
+    for name, path in modules().items():
+        if layer(name) not in CORE:
+            continue
+        for line, what in _core_uses(path):
+            if what.startswith("os.") and name in ENVIRONMENT_READS_ALLOWED:
+                continue
+            bad.append(f"{name}:{line} {NOT_IN_THE_CORE[what]}")
+    assert not bad, f"the core must not use: {bad}"
+
+
+def test_the_core_rule_sees_what_it_forbids(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("import os\nfrom tqdm import tqdm\nprint(os.environ.get('X'))\n"
+                     "from bodyatlas.settings import get_settings\n")
+    assert {what for _, what in _core_uses(probe)} == {"tqdm", "print", "os.environ", "get_settings"}

@@ -11,8 +11,11 @@ def test_sheet_scores_methods_and_reports_failures(tmp_path):
     rng = np.random.default_rng(0)
     X = np.vstack([rng.normal(0, 1, (30, 6)), rng.normal(6, 1, (30, 6))])
     labels = np.repeat(["1", "2"], 30)
+    told = []
     res = compare_methods(X, labels, methods=["pca", "sammon", "nca", "landmark_isomap"], n_components=2,
-                          progress=False, params={"landmark_isomap": {"n_neighbors": 3}})  # two far groups: a split 3-NN graph
+                          progress=lambda f, m: told.append((f, m)),
+                          params={"landmark_isomap": {"n_neighbors": 3}})  # two far groups: a split 3-NN graph
+    assert told == [(0.25, "pca"), (0.5, "sammon"), (0.75, "nca"), (1.0, "landmark_isomap")]  # a failure counts too
     by = {r["method"]: r for r in res}
     assert by["pca"]["quality"]["trustworthiness"] > 0.8 and by["pca"]["seconds"] >= 0
     assert by["sammon"]["quality"]["sammon_stress"] <= by["pca"]["quality"]["sammon_stress"] + 1e-9

@@ -71,12 +71,17 @@ def test_factorize_falls_back_when_ldlt_without_pivoting_breaks_down():
     np.testing.assert_allclose(m @ x, rhs, atol=1e-12)
 
 
-def test_batch_spectra_equals_body_by_body_spectrum():
+@pytest.mark.parametrize("n_jobs", [1, 2])  # in the process, and through the forked pool
+def test_batch_spectra_equals_body_by_body_spectrum_and_reports_its_progress(n_jobs):
     stack, faces = bodies(4, seed=5)
-    batch = batch_spectra(stack, faces, "lbo", k=50, n_jobs=2)
+    told = []
+    batch = batch_spectra(stack, faces, "lbo", k=50, n_jobs=n_jobs, progress=lambda f, m: told.append((f, m)))
     for v, row in zip(stack, batch):
         single = spectrum(v, faces, "lbo", k=50, n_jobs=1).eigenvalues
         np.testing.assert_allclose(row, single, rtol=1e-9)
+    # one call per body, increasing to 1, each after its body is solved
+    assert [f for f, _ in told] == [0.25, 0.5, 0.75, 1.0]
+    assert told[-1][1] == "4 of 4 bodies"
 
 
 def test_population_refuses_a_body_of_another_size():

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bodyatlas.commands.common import CommandError, emit
+from bodyatlas.commands.common import CommandError, emit, progress_bar
 
 
 def register(sub) -> None:
@@ -89,9 +89,11 @@ def _spectra(stack: np.ndarray, faces: np.ndarray, ids: list[str], operator: str
 
     chunk = 100  # each batch places its eigen-solver shifts from its first body, then runs in parallel
     parts = []
-    for s in range(0, len(stack), chunk):
-        # batch_spectra shows its own per-body progress bar
-        parts.append(batch_spectra(stack[s:s + chunk], faces, operator=operator, k=k, progress=True))
+    with progress_bar("spectra", len(stack), "body", mininterval=5.0) as progress:
+        for s in range(0, len(stack), chunk):
+            part = stack[s:s + chunk]
+            parts.append(batch_spectra(part, faces, operator=operator, k=k,
+                                       progress=lambda f, m, s=s, n=len(part): progress((s + f * n) / len(stack), m)))
     spectra = np.concatenate(parts)
     np.savez(cache, ids=np.array(ids), spectra=spectra)
     return spectra

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import contextmanager
 
 
 class CommandError(Exception):
@@ -21,6 +22,25 @@ def emit(result, as_json: bool, human: str | None = None) -> None:
     else:
         print(human if human is not None else json.dumps(result, indent=2, default=float))
 
+
+@contextmanager
+def progress_bar(desc: str, total: int, unit: str = "it", **tqdm_options):
+    """A tqdm bar on stderr of `total` steps, driven by the `progress(fraction, message)` callback it yields.
+
+    The core reports 0-1 fractions through such a callback and prints nothing itself; this is
+    where the CLI (and the benchmarks) turn them into a bar.
+    """
+    from tqdm import tqdm  # noqa: PLC0415
+
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False, **tqdm_options)
+
+    def progress(fraction: float, _message: str = "") -> None:
+        bar.update(max(round(fraction * total) - bar.n, 0))
+
+    try:
+        yield progress
+    finally:
+        bar.close()
 
 
 STDIN = "-"

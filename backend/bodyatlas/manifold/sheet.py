@@ -7,8 +7,8 @@ of scatter plots coloured by cluster with those figures under each panel.
 
 from __future__ import annotations
 
-import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,21 +18,17 @@ from bodyatlas.manifold.registry import DESCRIPTIONS, EMBEDDINGS, embed
 
 
 def compare_methods(X, labels=None, methods=None, n_components: int = 2, params: dict | None = None,
-                    progress: bool = True) -> list[dict]:
+                    progress: Callable[[float, str], None] | None = None) -> list[dict]:
     """[{"method", "description", "coords", "quality", "seconds", "error"}] for each method (all by default).
 
     A method that fails on this data (e.g. a disconnected neighbour graph) is reported with
-    its error, not raised, so one sheet always comes out.
+    its error, not raised, so one sheet always comes out. `progress(fraction, message)` is
+    told i/n and the method's name after each of the n methods.
     """
     methods = list(methods or EMBEDDINGS)
     params = params or {}
     results = []
-    bar = None
-    if progress:
-        from tqdm import tqdm  # noqa: PLC0415
-
-        bar = tqdm(total=len(methods), desc="maps", file=sys.stderr, leave=False, disable=None)
-    for name in methods:
+    for i, name in enumerate(methods):
         t0 = time.perf_counter()
         row = {"method": name, "description": DESCRIPTIONS.get(name, name), "coords": None, "quality": None,
                "seconds": None, "error": None}
@@ -44,11 +40,8 @@ def compare_methods(X, labels=None, methods=None, n_components: int = 2, params:
         except (ValueError, np.linalg.LinAlgError, MemoryError) as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
         results.append(row)
-        if bar is not None:
-            bar.set_postfix_str(name)
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        if progress is not None:
+            progress((i + 1) / len(methods), name)
     return results
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -29,6 +30,8 @@ from bodyatlas.spectrum.power import DEFAULT_POINTS, power_operator
 from bodyatlas.spectrum.solver import (can_fork_workers, default_jobs, smallest_eigenvalues, spectral_scale,
                                        zero_mode_count)
 from bodyatlas.errors import InputError
+
+Progress = Callable[[float, str], None]  # progress(fraction 0-1, message), as in fitting and sizing
 
 OPERATORS = ("mds", "lbo", "power")
 MAX_K = 500
@@ -193,13 +196,14 @@ def _pool_body(vertices):
 
 def batch_spectra(vertices_stack, faces, operator: str = "mds", k: int = 300, normalize_area: bool = False, *,
                   mass: str = "voronoi", n_points: int = DEFAULT_POINTS, seed: int = 0,
-                  n_jobs: int | None = None, progress: bool = False) -> np.ndarray:
+                  n_jobs: int | None = None, progress: Progress | None = None) -> np.ndarray:
     """(n, k) spectra of n bodies (n, V, 3) that share one triangle list `faces`.
 
     The bodies go through one `PopulationSolver`: the first body is solved with all
     `n_jobs` processes (its slices in parallel), then the primed solver (topology checked,
     edges, zero modes, the symbolic factorisation and the first spectrum as reference) is
     inherited by `n_jobs` forked workers, each solving one body at a time.
+    `progress(fraction, message)` is told i/n after each of the n bodies (in order).
     """
     global _POOL_SOLVER
     _check_request(operator, k)
@@ -213,38 +217,26 @@ def batch_spectra(vertices_stack, faces, operator: str = "mds", k: int = 300, no
     solver = PopulationSolver(f, operator, k, normalize_area, mass=mass, n_points=n_points, seed=seed,
                               n_jobs=n_jobs)
     out = np.empty((len(stack), k))
-    bar = _progress(len(stack), progress)
+    n = len(stack)
+
+    def done(i: int) -> None:
+        if progress is not None:
+            progress((i + 1) / n, f"{i + 1} of {n} bodies")
+
     out[0] = solver.eigenvalues(stack[0])
-    bar.update(1)
+    done(0)
     solver.n_jobs = 1  # from here on, parallel across bodies
-    if n_jobs <= 1 or len(stack) <= 2 or not can_fork_workers():
-        for i in range(1, len(stack)):
+    if n_jobs <= 1 or n <= 2 or not can_fork_workers():
+        for i in range(1, n):
             out[i] = solver.eigenvalues(stack[i])
-            bar.update(1)
+            done(i)
     else:
         _POOL_SOLVER = solver
         try:
             with ProcessPoolExecutor(n_jobs, mp_context=get_context("fork")) as pool:
                 for i, r in enumerate(pool.map(_pool_body, stack[1:], chunksize=1), start=1):
                     out[i] = r
-                    bar.update(1)
+                    done(i)
         finally:
             _POOL_SOLVER = None
-    bar.close()
     return out
-
-
-def _progress(total: int, enabled: bool):
-    try:
-        from tqdm import tqdm
-
-        return tqdm(total=total, disable=not enabled, unit="body", desc="spectra")
-    except ImportError:  # tqdm is optional for the library
-        class _Null:
-            def update(self, _n):
-                pass
-
-            def close(self):
-                pass
-
-        return _Null()
