@@ -65,7 +65,7 @@ def summary(mass: np.ndarray, weight: np.ndarray, bmi: np.ndarray) -> dict:
 
 
 def run_gender(g: str, n: int) -> dict:
-    from bodyatlas.body.inertia import body_inertia, functional_residual_capacity_l
+    from bodyatlas.inertia.inertia import body_inertia, functional_residual_capacity_l
     from bodyatlas.body.names import MEASURABLE, MEASUREMENTS
     from bodyatlas.body.synthesis import synthesize
     from bodyatlas.body.tables import read_population_table

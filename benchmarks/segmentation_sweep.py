@@ -29,7 +29,7 @@ def main() -> int:
 
     import torch
 
-    from bodyatlas.body.segments import segment_manifolds
+    from bodyatlas.inertia.segments import segment_manifolds
     from bodyatlas.body.template import M_TO_MM, anny_model
 
     model = anny_model("default")

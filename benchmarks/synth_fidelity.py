@@ -129,7 +129,7 @@ def independent(vertices, faces, table, idx) -> dict[str, np.ndarray]:
 
 
 def run_gender(g: str, args) -> dict:
-    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.inertia.inertia import body_inertia
     from bodyatlas.body.measurements import measure
     from bodyatlas.body.names import CANONICAL_MEASUREMENTS, MEASURABLE, MEASUREMENTS
     from bodyatlas.body.prior import predict
@@ -188,7 +188,7 @@ def run_gender(g: str, args) -> dict:
     # mass against weightkg (never a target)
     k = min(args.mass_per_gender, len(idx))
     t0 = time.time()
-    from bodyatlas.body.inertia import DEFAULT_DENSITY
+    from bodyatlas.inertia.inertia import DEFAULT_DENSITY
     from mass_density import ages  # the row's Age, for the living model's lung air
 
     age = ages(ANSUR / f"ANSUR_II_{g.upper()}_train.csv", [table.rows[i] for i in idx[:k]])

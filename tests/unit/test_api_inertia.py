@@ -16,7 +16,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from bodyatlas.body.export import export_mesh
-from bodyatlas.body.segments import SEGMENTS
+from bodyatlas.inertia.segments import SEGMENTS
 
 API = "/api/v1"
 
@@ -99,7 +99,7 @@ def test_inertia_json_is_computed_once_then_served_from_the_blob_store(app_env):
 
 
 def test_a_new_segmentation_version_is_a_new_cache_key(app_env, monkeypatch):
-    from bodyatlas.body import segments
+    from bodyatlas.inertia import segments
 
     c, body = app_env["client"], app_env["ids"]["body"]
     assert c.get(f"{API}/bodies/{body}/inertia").status_code == 200

@@ -10,7 +10,7 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "backend" / "bodyatlas"
-CORE = ("body", "fitting", "spectrum", "manifold", "population", "sizing", "geometry")
+CORE = ("body", "inertia", "fitting", "spectrum", "manifold", "population", "sizing", "geometry")
 NOT_FOR_THE_CORE = ("store", "worker", "api", "settings", "commands", "jobs", "cli", "observability", "webhooks")
 SHARED = ("errors", "units")  # leaves every layer may import: they import nothing but each other
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from bodyatlas.body.inertia import (
+from bodyatlas.inertia.inertia import (
     DE_LEVA_MASS_PERCENT,
     MM_TO_M,
     mass_properties,
@@ -14,7 +14,7 @@ from bodyatlas.body.inertia import (
     segment_densities,
     segment_inertias,
 )
-from bodyatlas.body.segments import SEGMENTS
+from bodyatlas.inertia.segments import SEGMENTS
 
 
 def _rotation(seed: int) -> np.ndarray:

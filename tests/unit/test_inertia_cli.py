@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from bodyatlas.body.export import export_mesh
-from bodyatlas.body.inertia import inertia_extras, to_mjcf
-from bodyatlas.body.segments import SEGMENTS
+from bodyatlas.inertia.inertia import inertia_extras, to_mjcf
+from bodyatlas.inertia.segments import SEGMENTS
 from bodyatlas.cli import main
 
 
@@ -51,7 +51,7 @@ def test_cli_bad_input_is_one_sentence_and_an_exit_code(template_ply, tmp_path, 
 
 def test_mjcf_loads_in_mujoco_with_the_same_masses_and_inertias(template):
     import mujoco  # a dev dependency (backend[dev]): missing it fails, it does not skip
-    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.inertia.inertia import body_inertia
 
     inertia = body_inertia(template.vertices)
     model = mujoco.MjModel.from_xml_string(to_mjcf(template.vertices, inertia))
@@ -76,7 +76,7 @@ def test_glb_extras_round_trip_in_the_glb_frame(template):
     import trimesh
 
     from bodyatlas.body.export import zup_mm_to_gltf
-    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.inertia.inertia import body_inertia
 
     r = body_inertia(template.vertices)
     extras = inertia_extras(template.vertices, inertia=r)

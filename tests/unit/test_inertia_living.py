@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bodyatlas.body.export import export_mesh
-from bodyatlas.body.inertia import (DEFAULT_DENSITY, DEMPSTER_DENSITY_KG_M3, body_inertia, density_model,
+from bodyatlas.inertia.inertia import (DEFAULT_DENSITY, DEMPSTER_DENSITY_KG_M3, body_inertia, density_model,
                                     functional_residual_capacity_l, segment_densities)
 from bodyatlas.cli import main
 

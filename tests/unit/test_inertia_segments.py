@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bodyatlas.body.inertia import MM_TO_M, body_inertia, mass_properties, parallel_axis
-from bodyatlas.body.segments import (
+from bodyatlas.inertia.inertia import MM_TO_M, body_inertia, mass_properties, parallel_axis
+from bodyatlas.inertia.segments import (
     JOINT_BONES,
     SEGMENT_PARENT,
     SEGMENTS,
@@ -162,7 +162,7 @@ def test_hip_plane_is_zatsiorskys_brief_line(bodies):
     """The trunk-thigh cut: through the crotch at 37 deg to the sagittal plane, so the lateral hip above
     the hip joint centre goes with the thigh and the midline above the crotch stays with the trunk."""
     from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.segments import iliospinale_plane, segment_manifolds
+    from bodyatlas.inertia.segments import iliospinale_plane, segment_manifolds
 
     for v in bodies:
         solids = segment_manifolds(v)
@@ -197,7 +197,7 @@ def _contains(solid):
 def test_head_ends_at_the_neck_base(bodies):
     """The head-trunk cut holds the cervicale and the suprasternale: the whole neck goes with the head."""
     from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.segments import neck_base_plane, segment_manifolds
+    from bodyatlas.inertia.segments import neck_base_plane, segment_manifolds
 
     for v in bodies:
         point, normal = neck_base_plane(v)
@@ -215,7 +215,7 @@ def test_crumpled_surfaces_are_refused_at_once(template):
     """Noise or shuffled vertices make a surface whose plane cuts could run for minutes: refused in a moment."""
     import time
 
-    from bodyatlas.body.segments import folded_edge_fraction
+    from bodyatlas.inertia.segments import folded_edge_fraction
 
     rng = np.random.default_rng(3)
     assert folded_edge_fraction(template.vertices) < 1e-3
@@ -231,7 +231,7 @@ def test_upper_arm_begins_at_the_acromion_axilla_plane_above_the_armpit(bodies):
     """Zatsiorsky's shoulder cut: the deltoid lateral of the acromion-axilla plane goes with the arm, the
     tissue medial of it with the trunk, and below the armpit the plane takes nothing from the trunk."""
     from bodyatlas.body.landmarks import LANDMARKS
-    from bodyatlas.body.segments import half_space_solid, segment_manifolds, shoulder_cap_planes
+    from bodyatlas.inertia.segments import half_space_solid, segment_manifolds, shoulder_cap_planes
 
     for v in bodies:
         solids = segment_manifolds(v)

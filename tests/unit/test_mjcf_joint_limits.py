@@ -10,9 +10,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from bodyatlas.body.inertia import to_mjcf
-from bodyatlas.body.joint_limits import RANGES_DEG, SEGMENT_JOINT
-from bodyatlas.body.segments import SEGMENTS
+from bodyatlas.inertia.inertia import to_mjcf
+from bodyatlas.inertia.joint_limits import RANGES_DEG, SEGMENT_JOINT
+from bodyatlas.inertia.segments import SEGMENTS
 
 
 @pytest.fixture(scope="module")
@@ -56,8 +56,8 @@ def test_every_joint_is_limited_with_the_aaos_ranges_and_cites_them(mjcf):
 def test_mujoco_reloads_the_limits_and_each_motion_moves_the_limb_its_way(model, template):
     import mujoco
 
-    from bodyatlas.body.joint_limits import palm_normal
-    from bodyatlas.body.segments import template_segmentation
+    from bodyatlas.inertia.joint_limits import palm_normal
+    from bodyatlas.inertia.segments import template_segmentation
 
     def jid(name):
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)

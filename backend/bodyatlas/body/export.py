@@ -188,7 +188,7 @@ def estimate_bone_heads(vertices: np.ndarray) -> np.ndarray:
             d[b] = d[t.bone_parents[b]]
     heads = t.bone_heads + d
     try:
-        from bodyatlas.body.segments import JOINT_BONES, joint_regressor
+        from bodyatlas.inertia.segments import JOINT_BONES, joint_regressor
 
         regressed = joint_regressor() @ v
         for k, label in enumerate(JOINT_BONES):

@@ -14,7 +14,7 @@ def register(sub) -> None:
                    help="'living' (Dempster's tissue densities, the trunk less the lungs' functional residual "
                         "capacity of air, ERS 1993: needs --gender and --age, else their means), 'dempster' "
                         "(per-segment cadaver densities, Dempster 1955 via Winter 2009) or one whole-body "
-                        "density in kg/m^3, e.g. 1050; default: bodyatlas.body.inertia.DEFAULT_DENSITY")
+                        "density in kg/m^3, e.g. 1050; default: bodyatlas.inertia.inertia.DEFAULT_DENSITY")
     p.add_argument("--gender", choices=("male", "female"), help="for the living model's lung air")
     p.add_argument("--age", type=float, metavar="YEARS",
                    help="for the living model's lung air (default 30; the equations hold for 25-70)")
@@ -63,7 +63,7 @@ def _summary(result: dict) -> str:
 
 
 def run(args) -> int:
-    from bodyatlas.body.inertia import (DEFAULT_DENSITY, body_inertia, functional_residual_capacity_l,  # noqa: PLC0415
+    from bodyatlas.inertia.inertia import (DEFAULT_DENSITY, body_inertia, functional_residual_capacity_l,  # noqa: PLC0415
                                         segment_densities, to_mjcf)
 
     density = DEFAULT_DENSITY if args.density is None else args.density

@@ -21,7 +21,7 @@ from bodyatlas.store.repositories import BodyRepository, JobRepository, Tenant
 
 router = APIRouter(prefix="/bodies", tags=["bodies"])
 
-# the default is body.inertia.DEFAULT_DENSITY (not imported here: it pulls trimesh in; a test ties the two)
+# the default is inertia.inertia.DEFAULT_DENSITY (not imported here: it pulls trimesh in; a test ties the two)
 DEFAULT_DENSITY = "living"
 Density = Query(DEFAULT_DENSITY, max_length=40, description=(
     "`living` (Dempster's 1955 tissue densities, the trunk less the lungs' air at rest: the ERS 1993 "

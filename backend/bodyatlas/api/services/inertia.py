@@ -34,8 +34,8 @@ def _body_vertices(body: Body, blobs: FolderBlobStore) -> np.ndarray:
 
 
 def _cache_key(body: Body, density: str) -> str:
-    from bodyatlas.body import segments
-    from bodyatlas.body.inertia import density_model, segment_densities
+    from bodyatlas.inertia import segments
+    from bodyatlas.inertia.inertia import density_model, segment_densities
 
     densities = segment_densities(density)  # ValueError (422) for a bad density, before any work
     model = density_model(density)
@@ -47,7 +47,7 @@ def _cache_key(body: Body, density: str) -> str:
 
 def inertia_with_vertices(body: Body, density: str, blobs: FolderBlobStore) -> tuple[dict, np.ndarray | None]:
     """(body_inertia JSON in mm, the vertices when they had to be loaded), from the cache when there."""
-    from bodyatlas.body.inertia import body_inertia
+    from bodyatlas.inertia.inertia import body_inertia
 
     if body.mesh_key is None:
         raise Conflict(f"body {body.id} has no mesh yet (state {body.state}, stage {body.stage})")
@@ -85,7 +85,7 @@ def inertia(body: Body, density: str, unit: str, blobs: FolderBlobStore) -> dict
 
 def mjcf(body: Body, density: str, blobs: FolderBlobStore) -> str:
     """MuJoCo MJCF of the body (kinematic tree of the 14 segments with their inertias, metres)."""
-    from bodyatlas.body.inertia import to_mjcf
+    from bodyatlas.inertia.inertia import to_mjcf
 
     doc, vertices = inertia_with_vertices(body, density, blobs)
     if vertices is None:
@@ -95,7 +95,7 @@ def mjcf(body: Body, density: str, blobs: FolderBlobStore) -> str:
 
 def glb_extras(body: Body, vertices: np.ndarray, density: str, blobs: FolderBlobStore) -> dict:
     """The GLB's `extras` (`{"bodyatlas_inertia": ...}`, Y up, metres) from the cached JSON."""
-    from bodyatlas.body.inertia import inertia_extras
+    from bodyatlas.inertia.inertia import inertia_extras
 
     doc, _ = inertia_with_vertices(body, density, blobs)
     return inertia_extras(vertices, density, inertia=doc, gender=body.gender)

@@ -1,6 +1,6 @@
 """Anatomical joint limits of the segment skeleton, as hinge axes, ranges and rest angles (MJCF export).
 
-Each joint of the segment tree (`body/segments.py`) is a chain of hinges at the joint centre,
+Each joint of the segment tree (`inertia/segments.py`) is a chain of hinges at the joint centre,
 one per anatomical motion, with its range of motion from the American Academy of Orthopaedic
 Surgeons' table (AAOS, *Joint Motion: Method of Measuring and Recording*, 1965, as reprinted by
 Greene & Heckman, *The Clinical Measurement of Joint Motion*, AAOS 1994, and Norkin & White,
@@ -79,7 +79,7 @@ def joint_hinges(joints: dict, segment_of: dict, palm_normals: dict | None = Non
     `palm_normals`: {hand segment: (3,) normal of the palm, either sign} (the forearm's pronation and the
     wrist's axes; without it the forearm is taken in mid-position, the palm facing medially).
     """
-    from bodyatlas.body.segments import _body_axes  # noqa: PLC0415
+    from bodyatlas.inertia.segments import _body_axes  # noqa: PLC0415
 
     lat_axis, up = _body_axes(joints)
     ant = _unit(np.cross(lat_axis, up))

@@ -58,7 +58,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from bodyatlas.body.segments import (
+from bodyatlas.inertia.segments import (
     SEGMENT_END_BONE,
     SEGMENT_JOINT_BONE,
     SEGMENT_PARENT,
@@ -347,7 +347,7 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
 
     The trunk is the free-floating root; every other segment is a body whose origin is
     its proximal joint centre, attached to its parent there by one limited hinge per
-    anatomical motion (flexion, abduction, rotation...: `body/joint_limits.py`, AAOS ranges
+    anatomical motion (flexion, abduction, rotation...: `inertia/joint_limits.py`, AAOS ranges
     of motion, each hinge's `ref` the angle the body's pose already has). Body axes
     are the world's (Z up, metres); each <inertial> gives the segment's mass, COM and
     full inertia tensor about the COM. A capsule per segment is for display only
@@ -355,9 +355,9 @@ def to_mjcf(vertices: np.ndarray, inertia: dict | None = None, name: str = "body
     """
     from xml.sax.saxutils import quoteattr  # noqa: PLC0415
 
-    from bodyatlas.body.joint_limits import SOURCE as LIMITS_SOURCE  # noqa: PLC0415
-    from bodyatlas.body.joint_limits import joint_hinges, palm_normal  # noqa: PLC0415
-    from bodyatlas.body.segments import template_segmentation  # noqa: PLC0415
+    from bodyatlas.inertia.joint_limits import SOURCE as LIMITS_SOURCE  # noqa: PLC0415
+    from bodyatlas.inertia.joint_limits import joint_hinges, palm_normal  # noqa: PLC0415
+    from bodyatlas.inertia.segments import template_segmentation  # noqa: PLC0415
 
     inertia = inertia or body_inertia(vertices)
     segs = inertia["segments"]
