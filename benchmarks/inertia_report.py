@@ -91,6 +91,7 @@ def run_sample(sample: str, n: int, seed: int, density: str) -> dict:
     from bodyatlas.body.measurements import measure
     from bodyatlas.inertia.segments import segment_meshes
     from bodyatlas.body.synthesis import synthesize
+    from bodyatlas.commands.common import progress_bar
 
     thigh_measured, age = {}, {}
     for fname in FILES.values():
@@ -99,11 +100,10 @@ def run_sample(sample: str, n: int, seed: int, density: str) -> dict:
     rows, failures, t_synth, t_inertia = [], [], {}, []
     for gender, table in draw(sample, n, seed):
         targets = synthesis_targets(table, sample)
-        bar = tqdm(total=len(table), desc=f"{sample}: synthesise {gender}", file=sys.stderr)
         t0 = time.perf_counter()
-        res = synthesize(targets, [gender] * len(table), progress=bar.update)
+        with progress_bar(f"{sample}: synthesise {gender}", len(table), "body") as progress:
+            res = synthesize(targets, [gender] * len(table), progress=progress)
         t_synth[gender] = (time.perf_counter() - t0) / len(table)
-        bar.close()
         body_bmi = bmi(table)
         for i in tqdm(range(len(table)), desc=f"{sample}: inertia {gender}", file=sys.stderr):
             v = res.vertices[i]

@@ -280,3 +280,39 @@ def test_the_base_tasks_on_failure_ends_the_job_of_an_error_no_stage_caught(env)
     assert job.state == "FAILURE" and job.error == "generate: the seed seed.txt is not a number", job.error
     with store() as s:
         assert s.get(Body, body_id).state == "FAILURE"
+
+
+def test_the_synthesise_stage_reports_the_optimisers_progress_not_a_jump(env, template):
+    """The core's progress callback reaches the job: many rising fractions between 0.05 and 0.95, not 0.05 -> done."""
+    from bodyatlas.body.measurements import measure
+    from bodyatlas.body.names import CANONICAL_MEASUREMENTS
+    from bodyatlas.store.models import Body, Job
+    from bodyatlas.worker.context import store
+    from bodyatlas.worker.tasks import run_stage
+    from bodyatlas.worker.tasks.fitting import _synthesise
+
+    measured = measure(template.vertices)
+    with store() as s:  # a row with no dataset: its task synthesises it alone
+        body = Body(source="row", state="PENDING", stage="queued", gender="male",
+                    target={m: float(measured[m]) for m in CANONICAL_MEASUREMENTS})
+        s.add(body)
+        s.flush()
+        job = Job(kind="body_pipeline", body_id=body.id, state="PENDING", stage="queued")
+        s.add(job)
+        s.flush()
+        body.job_id = job.id
+        s.commit()
+        body_id, job_id = body.id, job.id
+    told, seen = [], []
+
+    def work(body, progress):
+        def recorded(fraction, message=None):
+            told.append(fraction)
+            progress(fraction, message)
+            seen.append(_job(job_id).progress)  # what a client polling the job reads
+        return _synthesise(_Task(), body, recorded)
+
+    assert run_stage(_Task(), "synthesise", body_id, job_id, work)["ok"] is True
+    assert told == sorted(told) and told[0] == 0.05 and told[-1] == pytest.approx(0.95)
+    assert len([f for f in told if 0.05 < f < 0.95]) >= 10
+    assert seen == sorted(seen) and 0.0 < seen[len(seen) // 2] < 0.5  # the row's synthesise share is 0-0.5 of its job

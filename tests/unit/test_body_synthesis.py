@@ -475,3 +475,18 @@ def test_cli_synth_writes_the_limb_targets(tmp_path, limb_sample):
     assert "hand_length" not in second["target"] and "hand_length" not in second["achieved"]
     assert "forearm_girth" in second["target"] and "foot_length" in second["target"]
     assert "thigh_girth" in second["target"] and "lower_thigh_girth" in second["target"]
+
+
+def test_synthesis_reports_increasing_progress_through_its_callback(ansur_sample):
+    """Two batches of one body, a short optimisation: the fractions rise step by step to 1 (the worker's job progress)."""
+    from bodyatlas.body.synthesis import synthesize
+
+    targets, genders = ansur_sample
+    told = []
+    synthesize({m: v[:2] for m, v in targets.items()}, genders[:2], steps=3, rounds=2, refine_steps=1, batch_size=1,
+               population_prior=0, return_vertices=False, progress=lambda f, m: told.append((f, m)))
+    fractions = [f for f, _ in told]
+    units = 3 + 1 + 2  # steps, refine steps, one measuring per round
+    assert fractions == sorted(fractions) and len(fractions) == 2 * units
+    assert fractions[units - 1] == pytest.approx(0.5) and fractions[-1] == pytest.approx(1.0)
+    assert told[0][1] == "0 of 2 bodies" and told[-1][1] == "2 of 2 bodies"

@@ -26,8 +26,10 @@ def bodies():
 def test_average_and_medoid_per_cluster(bodies):
     labels = np.array(["M1", "M1", "M1", "F1", "F1", "F1"])
     feats = np.array([[0.0], [1.0], [5.0], [2.0], [2.5], [9.0]])
-    reps = cluster_representatives(labels, feats, lambda i: bodies[i])
+    told = []
+    reps = cluster_representatives(labels, feats, lambda i: bodies[i], lambda f, m: told.append((f, m)))
     assert set(reps) == {"M1", "F1"}
+    assert [f for f, _ in told] == [pytest.approx(i / 6) for i in range(1, 7)] and told[-1][1] == "6 of 6 bodies"
     assert np.allclose(reps["M1"]["average"], bodies[:3].mean(0))
     assert reps["M1"]["medoid"] == 1 and reps["F1"]["medoid"] == 4
     assert reps["F1"]["members"].tolist() == [3, 4, 5]

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -482,12 +483,12 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
                rounds: int | None = None, refine_steps: int = 6, damping: float = 1e-2,
                regularisation: float = 4.0, phenotype_prior: float = PHENOTYPE_PRIOR, return_vertices: bool = True,
                batch_size: int = 250, population_prior: float = POPULATION_PRIOR_MM,
-               progress=None) -> SynthesisResult:
+               progress: Callable[[float, str], None] | None = None) -> SynthesisResult:
     """Fit one Anny body per row of `targets` ({name: (n,) mm}); `genders` 'male' | 'female' | None.
 
     Returns the bodies (template topology, mm), their parameters, the tape-measure values
-    achieved and per-body success (every target within `TOLERANCE_MM`). `progress` is
-    called with the number of bodies finished.
+    achieved and per-body success (every target within `TOLERANCE_MM`). `progress(fraction,
+    message)` is told the share done (by optimiser steps and measuring rounds, batch by batch).
 
     Targets are canonical names plus, optionally, `thigh_girth`, `calf_girth`, `lower_thigh_girth`,
     `wrist_girth`, `forearm_girth`, `foot_length` and `hand_length`; an optional
@@ -529,14 +530,14 @@ def synthesize(targets: dict[str, np.ndarray], genders: list[str | None], steps:
     parts = []
     for s in range(0, n, batch_size):
         sl = slice(s, min(n, s + batch_size))
+        told = None if progress is None else (
+            lambda f, s=s, size=sl.stop - sl.start: progress((s + f * size) / n, f"{s + round(f * size)} of {n} bodies"))
         part = _synthesize_batch({m: a[sl] for m, a in fit_tg.items()}, list(genders[sl]), fit_names, steps,
                                  rounds, refine_steps, damping, regularisation, phenotype_prior,
                                  return_vertices, {m: w[sl] for m, w in weight.items()},
-                                 {m: g[sl] for m, g in given.items()})
+                                 {m: g[sl] for m, g in given.items()}, told)
         part.achieved = {m: part.achieved[m] for m in names}
         parts.append(part)
-        if progress is not None:
-            progress(sl.stop - sl.start)
     return SynthesisResult(
         vertices=np.concatenate([p.vertices for p in parts]) if return_vertices else None,
         params=[q for p in parts for q in p.params],
@@ -581,8 +582,11 @@ def _with_prior(tg, genders, names, scale_mm):
 
 
 def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, reg, phen_prior, return_vertices,
-                      weight, given):
+                      weight, given, progress: Callable[[float], None] | None = None):
     """Levenberg-Marquardt on all bodies at once: each body's (M x P) Jacobian by M backward passes.
+
+    `progress(fraction)` is told the batch's share done after each step and each round's measuring
+    (one unit each).
 
     `weight` {name: (n,)}: the residuals' weights (a predicted target's is small), `given` {name: (n,) bool}
     False where the target is the prior's prediction (not judged, never boosted); after each round but the
@@ -675,6 +679,14 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
     mu = torch.full((n,), damping, dtype=sub.dtype)
     r, J, cost, pred = evaluate(theta)
     phen = lc = achieved = None
+    units, done = steps + (rounds - 1) * refine_steps + rounds, 0
+
+    def unit_done():
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(min(done / units, 1.0))
+
     for rnd in range(rounds):
         for _ in range(steps if rnd == 0 else refine_steps):
             jt = J.transpose(1, 2)
@@ -690,6 +702,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
             cost = torch.where(better, cost2, cost)
             pred = torch.where(better[:, None], pred2, pred)
             mu = torch.where(better, mu * 0.3, mu * 4.0).clamp(1e-6, 1e4)
+            unit_done()
         with torch.no_grad():
             phen_t, lc_t = params(theta)
         phen, lc = phen_t.double().numpy(), lc_t.double().numpy()
@@ -697,6 +710,7 @@ def _synthesize_batch(tg, genders, names, steps, rounds, refine_steps, damping, 
         if remapped:
             verts, heads, shifts, reached, knots = _remap(verts, heads, tg, knot_names)
         achieved = np.array([[mb[m] for m in names] for mb in (measure(vb, names=names) for vb in verts)])
+        unit_done()
         if rnd < rounds - 1:
             # move the proxies onto the tape measure: from now on fit proxy + (tape - proxy); not for the
             # re-map's knots, which the length controls keep fitting on the body before the re-map

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from bodyatlas.commands.common import STDIN, CommandError, emit, stdin_bytes
+from bodyatlas.commands.common import STDIN, CommandError, emit, progress_bar, stdin_bytes
 
 
 def register(sub) -> None:
@@ -76,8 +75,6 @@ def load_targets(args):
 
 
 def run(args) -> int:
-    from tqdm import tqdm
-
     from bodyatlas.body.export import export_mesh
     from bodyatlas.body.synthesis import synthesize
     from bodyatlas.body.template import load_template
@@ -88,10 +85,12 @@ def run(args) -> int:
     faces = load_template().faces
     bodies, used = [], set()
     chunk = 250
-    with tqdm(total=len(genders), desc="synth", unit="body", file=sys.stderr) as bar:
-        for s in range(0, len(genders), chunk):
-            sl = slice(s, min(len(genders), s + chunk))
-            res = synthesize({k: v[sl] for k, v in targets.items()}, genders[sl], progress=bar.update)
+    n = len(genders)
+    with progress_bar("synth", n, "body") as progress:
+        for s in range(0, n, chunk):
+            sl = slice(s, min(n, s + chunk))
+            res = synthesize({k: v[sl] for k, v in targets.items()}, genders[sl],
+                             progress=lambda f, m, sl=sl: progress((sl.start + f * (sl.stop - sl.start)) / n, m))
             for i in range(len(res)):
                 fid = _file_id(ids[sl.start + i], used)
                 mesh = f"bodies/{fid}.ply"

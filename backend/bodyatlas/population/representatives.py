@@ -34,11 +34,12 @@ def vertex_average(vertices_stack) -> np.ndarray:
 
 
 def cluster_representatives(labels, features: np.ndarray, load_vertices: Callable[[int], np.ndarray],
-                            progress=None) -> dict[str, dict]:
+                            progress: Callable[[float, str], None] | None = None) -> dict[str, dict]:
     """Per label: {"average": (V, 3) mean body, "medoid": index, "members": indices}.
 
     `load_vertices(i)` gives body i's (V, 3) vertices; bodies are read one at a time and
-    summed, so a population of thousands never sits in memory at once.
+    summed, so a population of thousands never sits in memory at once. `progress(fraction,
+    message)` is told i/n after each of the n bodies is read.
     """
     labels = np.asarray(labels).astype(str)
     X = np.asarray(features, dtype=np.float64)
@@ -49,7 +50,7 @@ def cluster_representatives(labels, features: np.ndarray, load_vertices: Callabl
         v = np.asarray(load_vertices(i), dtype=np.float64)
         sums[lab] = v if lab not in sums else sums[lab] + v
         if progress is not None:
-            progress(1)
+            progress((i + 1) / len(labels), f"{i + 1} of {len(labels)} bodies")
     out = {}
     for lab, total in sums.items():
         members = np.flatnonzero(labels == lab)

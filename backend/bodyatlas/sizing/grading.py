@@ -47,10 +47,11 @@ def grading_table(chart: SizeChart, values: dict, strict: bool = False) -> dict:
 
 
 def size_fit_models(chart: SizeChart, X_mm, load_vertices: Callable[[int], np.ndarray], ids=None,
-                    progress=None, strict: bool = False) -> dict:
+                    progress: Callable[[float, str], None] | None = None, strict: bool = False) -> dict:
     """{label: {"average": (V, 3), "medoid": index, "members": indices}} for every size with people.
 
-    `X_mm` (n, len(chart.dims)) are the bodies' measurements, `load_vertices(i)` body i's vertices.
+    `X_mm` (n, len(chart.dims)) are the bodies' measurements, `load_vertices(i)` body i's vertices;
+    `progress(fraction, message)` is told the share of the fitting bodies read so far.
     """
     X = np.asarray(X_mm, float)
     assign = chart.assign(X, strict=strict)

@@ -117,7 +117,8 @@ def _synthesise(task, body: Body, progress) -> dict | None:
     genders = [b.gender for b in same]
     progress(0.05, f"synthesising {len(same)} bodies together")
     t0 = time.perf_counter()
-    result = synthesize(targets, genders)
+    # the optimiser's own progress (steps, measuring rounds) fills 0.05-0.95 of the stage
+    result = synthesize(targets, genders, progress=lambda fraction, message: progress(0.05 + 0.9 * fraction, message))
     seconds = time.perf_counter() - t0
     vertices = np.asarray(result.vertices, dtype=np.float64)
     own: dict | None = None

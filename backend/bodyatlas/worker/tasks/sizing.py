@@ -89,17 +89,17 @@ def _fit_models(task, job, job_id: str, request: dict) -> dict:
     strict = bool(request.get("strict"))
     with store() as s:
         bodies, X = meshed_population(s, request["dataset_id"], chart.dims, request.get("gender"))
-    n, seen = len(bodies), [0]
+    n, told = len(bodies), [0.0]
 
-    def counted(_one):
-        seen[0] += 1
-        if seen[0] % 25 == 0 or seen[0] == n:
-            job.progress(0.1 + 0.7 * seen[0] / n, f"averaging the bodies of each size: {seen[0]} of {n}")
+    def averaging(fraction: float, message: str) -> None:
+        if fraction - told[0] >= 0.02 or fraction == 1.0:  # a store write every 2 %, not every body
+            told[0] = fraction
+            job.progress(0.1 + 0.7 * fraction, f"averaging the bodies of each size: {message}")
 
     job.progress(0.1, f"{chart.name}: {n} bodies with a mesh")
     t0 = time.perf_counter()
     reps = size_fit_models(chart, X, lambda i: body_vertices(bodies[i]), ids=[b.id for b in bodies],
-                           progress=counted, strict=strict)
+                           progress=averaging, strict=strict)
     job.progress(0.85, "measuring the fit models")
     sizes, new_bodies = [], []
     for k, size in enumerate(chart.sizes):
