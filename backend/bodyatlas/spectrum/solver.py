@@ -230,9 +230,18 @@ def _nearest_eigenvalues(stiffness, mass, shift: float, m: int, tol: float) -> n
     op_inv = LinearOperator((n, n), matvec=lu.solve, dtype=np.float64)
     # a fixed start vector makes results reproducible run to run
     v0 = np.cos(np.arange(n) * 0.7548776662466927) + 1.5
-    ev = eigsh(a, k=m, M=b, sigma=shift, OPinv=op_inv, which="LM", tol=tol,
+    ev = eigsh(a, k=m, M=_mass_operator(b), sigma=shift, OPinv=op_inv, which="LM", tol=tol,
                return_eigenvectors=False, v0=v0)
     return np.sort(ev.real)
+
+
+def _mass_operator(b: sp.csc_matrix):
+    """B itself, or for a diagonal (lumped) B the elementwise product d * x (no sparse matvec per step)."""
+    n = b.shape[0]
+    if b.nnz != n or not (np.array_equal(b.indices, np.arange(n)) and np.array_equal(b.indptr, np.arange(n + 1))):
+        return b
+    d = b.diagonal()
+    return LinearOperator(b.shape, matvec=lambda x: d * x.ravel(), dtype=np.float64)
 
 
 def _solve_slice_args(args):
@@ -284,7 +293,7 @@ def merge_slices(slices: list[Slice], floor: float = -np.inf) -> tuple[np.ndarra
         upper = s.hi
         if i + 1 < len(slices):
             nxt = slices[i + 1]
-            if nxt.lo >= s.hi:
+            if nxt.lo > s.hi:  # touching at a counted cut is no gap
                 gaps.append((s.hi, nxt.lo))
             else:
                 lo_o, hi_o = max(nxt.lo, lower), s.hi
@@ -334,9 +343,161 @@ def plan_shifts(reference: np.ndarray, k: int, slice_size: int, overlap: float =
     return shifts
 
 
+COUNTED_TOL = 1e-8  # counted slices: a copy Lanczos missed shows as a count mismatch and is re-solved at tol 0
+COUNTED_MARGIN = 4  # values a counted slice's re-solve asks for beyond its count
+
+
+def place_cuts(reference: np.ndarray, start: int, k: int, slice_size: int) -> list[float]:
+    """Cut points for counted slices, about `slice_size` values of `reference` apart.
+
+    `reference` (sorted) predicts the spectrum; from its index `start` on, a cut goes every
+    `slice_size` values, at the widest relative gap of the prediction within a quarter
+    slice of that index (a cut far from any eigenvalue: the slice's edge values converge
+    fast), beyond the prediction at the extrapolated value; the last cut lies a little
+    past the k-th value (2%: the prediction of another body is not exact).
+    """
+    ref = np.sort(np.asarray(reference, dtype=float))
+    value_at = _extrapolation(ref, slice_size)
+    end = k + max(2, k // 50)
+    half_window = max(1, slice_size // 4)
+    cuts, i = [], start
+    while i < end:
+        j = min(i + slice_size, end)  # the cut's nominal count: values below it
+        lo, hi = max(j - 1 - half_window, i), min(j - 1 + half_window, len(ref) - 2)
+        if j == end:
+            lo = max(lo, end - 1)
+        if lo > hi:  # beyond the prediction: no gaps known
+            cuts.append(value_at(j - 0.5))
+            i = j
+            continue
+        g = np.arange(lo, hi + 1)
+        rel_gap = (ref[g + 1] - ref[g]) / np.maximum(np.abs(ref[g + 1]), 1e-300)
+        best = int(g[np.argmax(rel_gap)])
+        cuts.append(float(0.5 * (ref[best] + ref[best + 1])))
+        i = best + 1
+    return cuts
+
+
+def _extrapolation(ref: np.ndarray, slice_size: int):
+    """i -> the i-th value of a spectrum like `ref` (interpolated; beyond it, its last density)."""
+    tail = ref[-min(len(ref), max(4, slice_size)):]
+    slope = (tail[-1] - tail[0]) / max(len(tail) - 1, 1)
+
+    def value_at(i: float) -> float:
+        if i <= len(ref) - 1:
+            return float(np.interp(i, np.arange(len(ref)), ref))
+        return float(ref[-1] + (i - len(ref) + 1) * slope)
+
+    return value_at
+
+
+def _counts(stiffness, mass, cuts: list[float], counts: dict, k: int, slice_size: int, floor: float) -> dict:
+    """ν(A − cB) at every cut; cuts added until the top one counts k, intervals of over 1.6 slices split."""
+    for c in cuts:
+        if c not in counts:
+            counts[c] = negative_count(stiffness, mass, c)
+    for _ in range(4 * (k // max(slice_size, 1) + 4)):
+        cs = sorted(counts)
+        top = cs[-1]
+        if counts[top] < k:  # the prediction was short: one more cut at the density counted so far
+            density = max(counts[top], 1) / (top - floor)
+            want = min(k + max(2, k // 50), counts[top] + slice_size) - counts[top]
+            new = top + want / density
+            counts[new] = negative_count(stiffness, mass, new)
+            continue
+        big = [(lo, hi) for lo, hi in zip(cs, cs[1:]) if counts[hi] - counts[lo] > 1.6 * slice_size]
+        if not big:
+            break
+        for lo, hi in big:
+            parts = int(np.ceil((counts[hi] - counts[lo]) / slice_size))
+            for c in np.linspace(lo, hi, parts + 1)[1:-1]:
+                counts[float(c)] = negative_count(stiffness, mass, float(c))
+    return counts
+
+
+def solve_counted(stiffness, mass, lo: float, hi: float, shift: float, m: int, tol: float) -> Slice:
+    """The eigenvalues in (lo, hi), an interval holding `m` of them (counted), by one shift-invert solve.
+
+    The m values nearest the midpoint `shift` are exactly those in the interval; values
+    found outside it (a missed copy of a multiplet) leave fewer than m inside: the caller
+    compares the count and re-solves.
+    """
+    t0 = time.perf_counter()
+    n = stiffness.shape[0]
+    with threadpool_limits(1):
+        ev = _nearest_eigenvalues(stiffness, mass, shift, min(m, n - 2), tol)
+    return Slice(float(shift), ev[(ev > lo) & (ev < hi)], float(lo), float(hi), time.perf_counter() - t0)
+
+
+def _solve_counted_args(args):
+    return solve_counted(*args)
+
+
+def _counted(stiffness, mass, k: int, slice_size: int, tol: float, pool, reference, t0: float) -> Solution | None:
+    """Counted spectrum slicing: slices between cut points whose eigenvalue counts are known (Sylvester).
+
+    ν(A − cB) at each cut c (one LDLᵀ factorisation, ~1/20 of a slice's Lanczos work) gives the
+    exact number of eigenvalues between two cuts; one shift-invert solve at the interval's
+    midpoint asks for exactly that many (the nearest ones are the interval's), so the slices
+    need no overlap and every interval is proven complete when its count of values found
+    agrees. The lowest interval starts at the first shift (below 0) and is solved there.
+    None when a count still disagrees after a re-solve at tol 0 (the caller then slices
+    with overlaps).
+    """
+    a, b = sp.csc_matrix(stiffness), sp.csc_matrix(mass)
+    floor = _first_shift(a, b)
+    counts = {floor: 0}
+    c0 = time.perf_counter()
+    done: list[Slice] = []
+    if reference is not None and len(reference) >= 8:
+        cuts = place_cuts(reference, 0, k, slice_size)
+    else:
+        first = solve_slice(a, b, floor, slice_size, tol)
+        ev = first.eigenvalues[first.eigenvalues < first.hi]
+        upper = ev[len(ev) // 2:]  # the first cut in the widest relative gap of the upper half
+        if len(upper) < 2:
+            return None
+        g = int(np.argmax(np.diff(upper) / np.maximum(np.abs(upper[1:]), 1e-300)))
+        c1 = float(0.5 * (upper[g] + upper[g + 1]))
+        counts[c1] = negative_count(a, b, c1)
+        if counts[c1] != np.count_nonzero(ev < c1):  # a copy missed (the zero modes): once more at tol 0
+            first = solve_slice(a, b, floor, slice_size, 0.0)
+            ev = first.eigenvalues[first.eigenvalues < first.hi]
+            if counts[c1] != np.count_nonzero(ev < c1):
+                return None
+        done.append(Slice(floor, ev[ev < c1], floor, c1, first.seconds))
+        cuts = [c1] + place_cuts(ev, counts[c1], k, slice_size)
+    counts = _counts(a, b, cuts, counts, k, slice_size, floor)
+    keep = [floor]
+    for c in sorted(counts)[1:]:
+        if counts[c] > counts[keep[-1]]:  # empty intervals merged
+            keep.append(c)
+        if counts[c] >= k:
+            break
+    t_count = time.perf_counter() - c0
+    solved = {s.lo for s in done}
+    jobs = [(a, b, lo, hi, floor if lo == floor else 0.5 * (lo + hi), counts[hi] - counts[lo], tol)
+            for lo, hi in zip(keep, keep[1:]) if lo not in solved]
+    results = list(pool.map(_solve_counted_args, jobs)) if pool is not None and len(jobs) > 1 else \
+        [solve_counted(*j) for j in jobs]
+    slices = sorted(done + results, key=lambda s: s.lo)
+    for i, s in enumerate(slices):
+        want = counts[s.hi] - counts[s.lo]
+        if len(s.eigenvalues) != want:  # re-solved once, to machine precision with a few more values
+            m = min(want + COUNTED_MARGIN, a.shape[0] - 2)
+            slices[i] = s = solve_counted(a, b, s.lo, s.hi, s.shift, m, 0.0)
+        if len(s.eigenvalues) != want:
+            return None
+    values = np.concatenate([s.eigenvalues for s in slices])
+    top = keep[-1]
+    check = InertiaCheck(float(top), int(np.count_nonzero(values < top)), int(counts[top]))
+    return Solution(values[:k], slices, time.perf_counter() - t0, check, t_count)
+
+
 def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_SLICE_SIZE,
                          n_jobs: int | None = None, reference: np.ndarray | None = None,
-                         tol: float = DEFAULT_TOL, max_rounds: int = 8) -> Solution:
+                         tol: float | None = None, max_rounds: int = 8,
+                         counted: bool = True) -> Solution:
     """The `k` smallest eigenvalues of A x = λ B x (zero modes included), sorted.
 
     `reference`: the sorted spectrum of a similar operator (e.g. another body of the
@@ -352,11 +513,17 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
     # one shift-invert solve is best when the slices would not be much smaller than k
     if k <= 1.5 * slice_size or k + slice_size >= n - 2:
         # two values beyond k: the inertia check's cut can then sit between values found
+        tol = DEFAULT_TOL if tol is None else tol
         slices = [solve_slice(stiffness, mass, _first_shift(stiffness, mass), min(k + 2, n - 2), tol)]
         return _proven(stiffness, mass, slices, k, tol, None, t0)
     slices: list[Slice] = []
     pool = _executor(n_jobs)
     try:
+        if counted:
+            sol = _counted(stiffness, mass, k, slice_size, COUNTED_TOL if tol is None else tol, pool, reference, t0)
+            if sol is not None:
+                return sol
+        tol = DEFAULT_TOL if tol is None else tol
         if reference is None or len(reference) < 8:
             first = solve_slice(stiffness, mass, _first_shift(stiffness, mass), slice_size, tol)
             slices.append(first)
