@@ -155,21 +155,28 @@ def factorize(matrix) -> object:
     except ImportError:  # an optional speed-up: SuperLU gives the same values
         return splu(m)
     key = _pattern_key(m)
-    solver = _SYMBOLIC.get(key)
+    cached = _SYMBOLIC.get(key)
+    if cached is None:  # the upper triangle's entries of this pattern (QDLDL reads only those)
+        cols = np.repeat(np.arange(m.shape[0]), np.diff(m.indptr))
+        upper = m.indices <= cols
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[upper], minlength=m.shape[0]))]).astype(m.indptr.dtype)
+        cached = (None, upper, m.indices[upper], indptr)
+    solver, upper, indices, indptr = cached
+    triu = sp.csc_matrix((m.data[upper], indices, indptr), shape=m.shape)
     probe = np.cos(np.arange(m.shape[0]) * 0.618) + 0.5
     try:
         if solver is None:
-            solver = qdldl.Solver(m)
+            solver = qdldl.Solver(triu, upper=True)
             if len(_SYMBOLIC) > 8:  # bounded: a process sees one or two topologies
                 _SYMBOLIC.clear()
-            _SYMBOLIC[key] = solver
+            _SYMBOLIC[key] = (solver, upper, indices, indptr)
         else:
-            solver.update(m)
+            solver.update(triu, upper=True)
         x = solver.solve(probe)
     except (RuntimeError, ValueError):  # a zero pivot, or a pattern QDLDL cannot order
         _SYMBOLIC.pop(key, None)
         return splu(m)
-    residual = np.abs(m @ x - probe).max() / (abs(m).max() * np.abs(x).max() + np.abs(probe).max())
+    residual = np.abs(m @ x - probe).max() / (np.abs(m.data).max() * np.abs(x).max() + np.abs(probe).max())
     if not np.isfinite(residual) or residual > 1e-10:
         _SYMBOLIC.pop(key, None)
         return splu(m)
