@@ -11,7 +11,8 @@ Fairness, by construction:
   (the matrices are checked equal to LaPy's), k + 4 values on both sides (the template's
   4 zero modes included), the non-zero ones compared;
 - LaPy at its best settings here: `Solver(TriaMesh(v_m, f), lump=...).eigs(k)` with SuperLU
-  (its `use_cholmod=True` needs scikit-sparse, which has no wheel for this Python; noted in
+  (its `use_cholmod=True` needs scikit-sparse, which the registry has only as a source package
+  that builds against SuiteSparse from apt; not installed, so SuperLU is LaPy's best here; noted in
   the report), timed with 1 BLAS thread and, on 2 cores, also with 2 threads; its faster
   time is used;
 - the same cores: on c cores LaPy gets c BLAS threads (its only parallelism for one body)
@@ -213,7 +214,8 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
         f"Run time {seconds:.0f} s.", "",
         f"Problem: the {n_vertices}-vertex template in metres, cotangent LBO, k = {k} non-zero eigenvalues "
         f"(+ 4 zero modes on both sides). LaPy {_lapy_version()} `Solver(TriaMesh(v_m, f), lump).eigs(k)` "
-        "(sigma = -0.01, SuperLU; `use_cholmod` needs scikit-sparse, not installed here). "
+        "(sigma = -0.01, SuperLU; `use_cholmod` needs scikit-sparse, not installed here: the registry has it only as "
+        "a source package to build against SuiteSparse from apt). "
         "Ours: `bodyatlas.spectrum.solver.smallest_eigenvalues` (spectrum slicing, QDLDL LDLᵀ factorisations). "
         f"Eigenvalues asserted equal to LaPy's to {REL_TOL:.0e} relative. Same cores: on c cores LaPy has c BLAS "
         "threads (or c processes for a population), ours c worker processes. Each figure: best of the repetitions, "
@@ -233,7 +235,7 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
                   "LaPy: one `Solver(...).eigs` per body (c processes of 1 BLAS thread), on the first bodies of the "
                   "population (its per-body time does not depend on the other bodies). Ours: `batch_spectra(stack_m, "
                   "faces, 'lbo', k, mass='lumped', n_jobs=c)` on every body: one `PopulationSolver` (topology checked "
-                  "once, the symbolic factorisation shared, a previous body's spectrum places the next body's slices). "
+                  "once, the symbolic factorisation shared, a previous body's spectrum places the next body's cut points). "
                   "Per-body seconds: a side's total over its bodies (our first body included).", "",
                   "| bodies (ours / LaPy) | cores | LaPy wall s/body (load) | ours wall s/body (load) | LaPy / ours (wall) "
                   "| LaPy CPU s/body | ours CPU s/body | LaPy / ours (CPU) | max rel diff | code |",
@@ -247,10 +249,12 @@ def write_report(path, command, single, pops, k, n_vertices, started_load, secon
               "load when it was measured (above 2 means the sides shared the cores with others). Both sides were "
               "timed alternately in the same minutes, so the ratios compare like with like.",
               "- Ours: `qdldl` LDLᵀ factorisations of A − σB (one symbolic analysis per sparsity pattern and process, "
-              "reused across shifts and bodies), slices of 30 eigenvalues, ARPACK to machine precision (tol = 0), eigenvalues only. "
-              "In a cProfile of one population body (not re-measured by this script) about 40% of our time was QDLDL "
-              "triangular solves (~1,000 per body) and 40% ARPACK's "
-              "own orthogonalisation: both are per-eigenvalue costs a warm start would have to remove.",
+              "reused across shifts and bodies); counted slices: Sylvester counts ν(A − cB) at cut points about 30 values "
+              "apart give each slice its exact number of eigenvalues (no overlap), ARPACK at tol = 1e-8 per slice "
+              "(a count mismatch is re-solved at tol = 0), eigenvalues only. "
+              "In a cProfile of one body (not re-measured by this script) about 50% of our time is QDLDL "
+              "triangular solves (~2.8 per eigenvalue, ~850 per body) and 35-40% ARPACK's "
+              "own orthogonalisation, the rest the ~24 numeric factorisations (12 shifts, 12 counts).",
               *notes,
               *[f"- The {r.get('mass', 'population')} row's two sides ran at loads {r['lapy_load']} (LaPy) and "
                 f"{r['ours_load']} (ours): its wall ratio is skewed by the load, its CPU ratio is the figure."
