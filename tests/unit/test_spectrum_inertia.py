@@ -9,7 +9,7 @@ import trimesh
 from bodyatlas.spectrum import operator_matrices
 from bodyatlas.spectrum.lbo import lbo_operator
 from bodyatlas.spectrum.solver import (IncompleteSpectrumError, _first_shift, _proven, inertia_check,
-                                       negative_count, smallest_eigenvalues)
+                                       negative_count, place_cuts, smallest_eigenvalues)
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +80,32 @@ def test_one_slice_spectrum_passes_the_count(sphere_problem):
     assert len(small.slices) == 1 and small.check.ok
     assert small.check.cut > small.eigenvalues[-1]
     np.testing.assert_allclose(small.eigenvalues, sol.eigenvalues[:9], rtol=1e-9, atol=1e-12)
+
+
+def test_counted_slices_prove_each_interval_by_its_counts(template):
+    a, b = operator_matrices(template.vertices, template.faces, "lbo", mass="lumped")
+    counted = smallest_eigenvalues(a, b, 134, slice_size=30, n_jobs=1)
+    overlapping = smallest_eigenvalues(a, b, 134, slice_size=30, n_jobs=1, counted=False)
+    np.testing.assert_allclose(counted.eigenvalues[4:], overlapping.eigenvalues[4:], rtol=1e-10)
+    s = counted.slices
+    assert len(s) >= 4 and all(x.hi == y.lo for x, y in zip(s, s[1:]))  # no overlap: the intervals touch
+    for x in s:  # every interval holds exactly the values Sylvester counts in it
+        assert len(x.eigenvalues) == negative_count(a, b, x.hi) - (negative_count(a, b, x.lo) if x.lo > s[0].lo else 0)
+    assert counted.check.ok and counted.check.cut == s[-1].hi
+
+
+def test_a_loose_lanczos_tolerance_is_caught_by_the_counts(sphere_problem):
+    # at tol 0.1 Lanczos stops before it has every copy of the multiplets: the counts must notice
+    # (re-solve at tol 0, else the overlapping fallback), never return a wrong spectrum
+    a, b, sol = sphere_problem
+    loose = smallest_eigenvalues(a, b, 121, slice_size=30, n_jobs=1, tol=0.1)
+    np.testing.assert_allclose(loose.eigenvalues, sol.eigenvalues, rtol=1e-9, atol=1e-12)
+
+
+def test_cuts_sit_in_the_predictions_gaps_and_past_k():
+    ref = np.sort(np.concatenate([np.arange(1.0, 61.0), [20.5, 40.5]]))  # two near-copies
+    cuts = place_cuts(ref, 0, 50, 20)
+    assert np.all(np.diff(cuts) > 0) and cuts[-1] > ref[49]
+    assert not np.any(np.isin(ref, cuts))
+    # no cut splits the near-copies 20/20.5 or 40/40.5 (the widest relative gap nearby is elsewhere)
+    assert not any(20 < c < 20.5 or 40 < c < 40.5 for c in cuts)

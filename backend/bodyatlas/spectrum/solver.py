@@ -1,18 +1,37 @@
-"""The k smallest eigenvalues of a generalised problem A x = λ B x, by spectrum slicing.
+"""The k smallest eigenvalues of a generalised problem A x = λ B x, by counted spectrum slicing.
 
 A (stiffness) is symmetric positive semi-definite, B (mass) symmetric positive definite.
 Around a shift σ, shift-invert Lanczos (ARPACK through `scipy.sparse.linalg.eigsh`,
 with a sparse LDLᵀ factorisation of A − σB) finds the m eigenvalues nearest σ, because the
-eigenvalues of (A − σB)⁻¹B are θ = 1/(λ − σ). Such a *slice* certifies the open
-interval (σ − r, σ + r), r = max |λ − σ| over the m values found: every eigenvalue in
-it has been found. Slices are placed so that their certified intervals overlap, run in
-parallel, and are merged at a cut point inside each overlap, so no eigenvalue is lost
-or counted twice (a gap between two slices is filled by another slice).
+eigenvalues of (A − σB)⁻¹B are θ = 1/(λ − σ).
 
-Why it is faster than one k-eigenvalue solve: the Lanczos work of one slice grows like
+Counted slices (the default, `_counted`): Sylvester's law of inertia counts the eigenvalues
+below any cut c that is not one of them: A − cB = P L D Lᵀ Pᵀ gives ν(D) = #{λ < c}
+(ν: negative entries of D; B ≻ 0, so A − cB ≺ 0 on exactly the span of the eigenvectors with
+λ < c). One LDLᵀ factorisation per cut (about 1/20 of a slice's Lanczos work) thus gives the
+exact number m_j = ν(c_{j+1}) − ν(c_j) of eigenvalues between two cuts, and one shift-invert
+solve at the interval's midpoint asks for exactly m_j: the m_j values nearest the midpoint are
+the interval's. Every interval is proven complete (copies of repeated eigenvalues included)
+when the values found inside it number m_j; the slices need no overlap, and Lanczos runs
+only to tol = 1e-8 (`COUNTED_TOL`; eigenvalue errors are about the square of it: ~1e-13
+against LaPy), because a copy it misses leaves the count short and that slice is re-solved at
+tol = 0 with a few more values. Cuts are placed about `slice_size` values apart, in the
+widest gaps of a predicted spectrum: a previous body's (a population), or the first slice's
+values extrapolated at their density (Weyl's law: the counting function of a surface
+Laplacian grows about linearly); a short prediction adds cuts, a long interval is split.
+
+Overlapping slices (the fallback, when a count still disagrees): a slice of m values
+certifies the open interval (σ − r, σ + r), r = max |λ − σ| over the values found; slices are
+placed so that their certified intervals overlap and merged at a cut point inside each
+overlap (`merge_slices`), ARPACK at machine precision (`DEFAULT_TOL` = 0), and one more count
+at a cut just above the k-th value proves completeness (`inertia_check`; on a mismatch the
+slices are re-solved with more Lanczos vectors, and if the count still disagrees an
+`IncompleteSpectrumError` is raised: an incomplete spectrum is never returned).
+
+Why slicing is faster than one k-eigenvalue solve: the Lanczos work of one slice grows like
 n·m² (orthogonalisation against the m-dimensional basis, restarts), so s slices of
-m = k/s values do about 1/s of that work, and they are independent. Only eigenvalues are
-computed (no Ritz vectors).
+m = k/s values do about 1/s of that work, and they are independent (parallel). Only
+eigenvalues are computed (no Ritz vectors).
 
 Factorisation: QDLDL (the `qdldl` package, AMD ordering, LDLᵀ without pivoting, which
 suits the shifted Laplacians here; residuals are checked). Its symbolic analysis (ordering,
@@ -20,27 +39,6 @@ elimination tree, the pattern of L) depends only on the sparsity pattern, which 
 shift and every body of one topology share: it is computed once per pattern and process
 (`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
-
-Accuracy: ARPACK runs to machine precision (`DEFAULT_TOL` = 0; ~1e-13 relative against
-LaPy). A looser tolerance saves 15-20% of the solves but lets Lanczos stop before it has
-found every copy of an exactly repeated eigenvalue (symmetric meshes), which the slice's
-certificate assumes.
-
-Completeness, proven by Sylvester's law of inertia: for a cut point c that is not an
-eigenvalue, the congruence A − cB = P L D Lᵀ Pᵀ gives ν(D) = ν(A − cB) = #{λ < c}
-(ν: number of negative entries; B is positive definite, so A − cB ≺ 0 on exactly the span
-of the eigenvectors with λ < c). The count of negative pivots of one more LDLᵀ
-factorisation, at a cut just above the k-th value found (and past any copies of it),
-must equal the number of values found below that cut (`inertia_check`); every value found
-is a converged eigenvalue, so equality proves that none below the cut is missing, copies
-of repeated eigenvalues included. On a mismatch the slices are re-solved with more
-Lanczos vectors (located by the same count at each slice's shift), and if the count still
-disagrees an `IncompleteSpectrumError` is raised: an incomplete spectrum is never returned.
-
-Shift placement: the first slice sits just below 0; the eigenvalue density seen there
-(Weyl's law: the counting function of a surface Laplacian grows about linearly)
-places the others. Bodies of one topology have similar spectra, so a batch places every
-slice from a previous body's spectrum and needs no sequential first slice.
 """
 
 from __future__ import annotations
