@@ -125,7 +125,7 @@ class PopulationSolver:
     number of zero modes (components) are computed once; the solver's symbolic
     factorisation (QDLDL's ordering and elimination tree, `solver.factorize`) is computed
     once per process for the pattern every body and shift shares; and the last body's
-    spectrum, rescaled by trace(A)/trace(B), places every slice of the next body at once
+    spectrum, rescaled by trace(A)/trace(B), places every cut point (and so slice) of the next body at once
     (no sequential first slice that measures the eigenvalue density). A body with
     degenerate triangles is refused, as in `batch_spectra` (its spectrum is undefined).
 
