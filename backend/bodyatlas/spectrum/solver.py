@@ -1,18 +1,37 @@
-"""The k smallest eigenvalues of a generalised problem A x = λ B x, by spectrum slicing.
+"""The k smallest eigenvalues of a generalised problem A x = λ B x, by counted spectrum slicing.
 
 A (stiffness) is symmetric positive semi-definite, B (mass) symmetric positive definite.
 Around a shift σ, shift-invert Lanczos (ARPACK through `scipy.sparse.linalg.eigsh`,
 with a sparse LDLᵀ factorisation of A − σB) finds the m eigenvalues nearest σ, because the
-eigenvalues of (A − σB)⁻¹B are θ = 1/(λ − σ). Such a *slice* certifies the open
-interval (σ − r, σ + r), r = max |λ − σ| over the m values found: every eigenvalue in
-it has been found. Slices are placed so that their certified intervals overlap, run in
-parallel, and are merged at a cut point inside each overlap, so no eigenvalue is lost
-or counted twice (a gap between two slices is filled by another slice).
+eigenvalues of (A − σB)⁻¹B are θ = 1/(λ − σ).
 
-Why it is faster than one k-eigenvalue solve: the Lanczos work of one slice grows like
+Counted slices (the default, `_counted`): Sylvester's law of inertia counts the eigenvalues
+below any cut c that is not one of them: A − cB = P L D Lᵀ Pᵀ gives ν(D) = #{λ < c}
+(ν: negative entries of D; B ≻ 0, so A − cB ≺ 0 on exactly the span of the eigenvectors with
+λ < c). One LDLᵀ factorisation per cut (about 1/20 of a slice's Lanczos work) thus gives the
+exact number m_j = ν(c_{j+1}) − ν(c_j) of eigenvalues between two cuts, and one shift-invert
+solve at the interval's midpoint asks for exactly m_j: the m_j values nearest the midpoint are
+the interval's. Every interval is proven complete (copies of repeated eigenvalues included)
+when the values found inside it number m_j; the slices need no overlap, and Lanczos runs
+only to tol = 1e-8 (`COUNTED_TOL`; eigenvalue errors are about the square of it: ~1e-13
+against LaPy), because a copy it misses leaves the count short and that slice is re-solved at
+tol = 0 with a few more values. Cuts are placed about `slice_size` values apart, in the
+widest gaps of a predicted spectrum: a previous body's (a population), or the first slice's
+values extrapolated at their density (Weyl's law: the counting function of a surface
+Laplacian grows about linearly); a short prediction adds cuts, a long interval is split.
+
+Overlapping slices (the fallback, when a count still disagrees): a slice of m values
+certifies the open interval (σ − r, σ + r), r = max |λ − σ| over the values found; slices are
+placed so that their certified intervals overlap and merged at a cut point inside each
+overlap (`merge_slices`), ARPACK at machine precision (`DEFAULT_TOL` = 0), and one more count
+at a cut just above the k-th value proves completeness (`inertia_check`; on a mismatch the
+slices are re-solved with more Lanczos vectors, and if the count still disagrees an
+`IncompleteSpectrumError` is raised: an incomplete spectrum is never returned).
+
+Why slicing is faster than one k-eigenvalue solve: the Lanczos work of one slice grows like
 n·m² (orthogonalisation against the m-dimensional basis, restarts), so s slices of
-m = k/s values do about 1/s of that work, and they are independent. Only eigenvalues are
-computed (no Ritz vectors).
+m = k/s values do about 1/s of that work, and they are independent (parallel). Only
+eigenvalues are computed (no Ritz vectors).
 
 Factorisation: QDLDL (the `qdldl` package, AMD ordering, LDLᵀ without pivoting, which
 suits the shifted Laplacians here; residuals are checked). Its symbolic analysis (ordering,
@@ -20,27 +39,6 @@ elimination tree, the pattern of L) depends only on the sparsity pattern, which 
 shift and every body of one topology share: it is computed once per pattern and process
 (`factorize`) and each new A − σB only refactorises numerically (`update`), about
 4x cheaper than a SuperLU factorisation; its solves are about 2x faster too.
-
-Accuracy: ARPACK runs to machine precision (`DEFAULT_TOL` = 0; ~1e-13 relative against
-LaPy). A looser tolerance saves 15-20% of the solves but lets Lanczos stop before it has
-found every copy of an exactly repeated eigenvalue (symmetric meshes), which the slice's
-certificate assumes.
-
-Completeness, proven by Sylvester's law of inertia: for a cut point c that is not an
-eigenvalue, the congruence A − cB = P L D Lᵀ Pᵀ gives ν(D) = ν(A − cB) = #{λ < c}
-(ν: number of negative entries; B is positive definite, so A − cB ≺ 0 on exactly the span
-of the eigenvectors with λ < c). The count of negative pivots of one more LDLᵀ
-factorisation, at a cut just above the k-th value found (and past any copies of it),
-must equal the number of values found below that cut (`inertia_check`); every value found
-is a converged eigenvalue, so equality proves that none below the cut is missing, copies
-of repeated eigenvalues included. On a mismatch the slices are re-solved with more
-Lanczos vectors (located by the same count at each slice's shift), and if the count still
-disagrees an `IncompleteSpectrumError` is raised: an incomplete spectrum is never returned.
-
-Shift placement: the first slice sits just below 0; the eigenvalue density seen there
-(Weyl's law: the counting function of a surface Laplacian grows about linearly)
-places the others. Bodies of one topology have similar spectra, so a batch places every
-slice from a previous body's spectrum and needs no sequential first slice.
 """
 
 from __future__ import annotations
@@ -155,21 +153,28 @@ def factorize(matrix) -> object:
     except ImportError:  # an optional speed-up: SuperLU gives the same values
         return splu(m)
     key = _pattern_key(m)
-    solver = _SYMBOLIC.get(key)
+    cached = _SYMBOLIC.get(key)
+    if cached is None:  # the upper triangle's entries of this pattern (QDLDL reads only those)
+        cols = np.repeat(np.arange(m.shape[0]), np.diff(m.indptr))
+        upper = m.indices <= cols
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[upper], minlength=m.shape[0]))]).astype(m.indptr.dtype)
+        cached = (None, upper, m.indices[upper], indptr)
+    solver, upper, indices, indptr = cached
+    triu = sp.csc_matrix((m.data[upper], indices, indptr), shape=m.shape)
     probe = np.cos(np.arange(m.shape[0]) * 0.618) + 0.5
     try:
         if solver is None:
-            solver = qdldl.Solver(m)
+            solver = qdldl.Solver(triu, upper=True)
             if len(_SYMBOLIC) > 8:  # bounded: a process sees one or two topologies
                 _SYMBOLIC.clear()
-            _SYMBOLIC[key] = solver
+            _SYMBOLIC[key] = (solver, upper, indices, indptr)
         else:
-            solver.update(m)
+            solver.update(triu, upper=True)
         x = solver.solve(probe)
     except (RuntimeError, ValueError):  # a zero pivot, or a pattern QDLDL cannot order
         _SYMBOLIC.pop(key, None)
         return splu(m)
-    residual = np.abs(m @ x - probe).max() / (abs(m).max() * np.abs(x).max() + np.abs(probe).max())
+    residual = np.abs(m @ x - probe).max() / (np.abs(m.data).max() * np.abs(x).max() + np.abs(probe).max())
     if not np.isfinite(residual) or residual > 1e-10:
         _SYMBOLIC.pop(key, None)
         return splu(m)
@@ -230,9 +235,18 @@ def _nearest_eigenvalues(stiffness, mass, shift: float, m: int, tol: float) -> n
     op_inv = LinearOperator((n, n), matvec=lu.solve, dtype=np.float64)
     # a fixed start vector makes results reproducible run to run
     v0 = np.cos(np.arange(n) * 0.7548776662466927) + 1.5
-    ev = eigsh(a, k=m, M=b, sigma=shift, OPinv=op_inv, which="LM", tol=tol,
+    ev = eigsh(a, k=m, M=_mass_operator(b), sigma=shift, OPinv=op_inv, which="LM", tol=tol,
                return_eigenvectors=False, v0=v0)
     return np.sort(ev.real)
+
+
+def _mass_operator(b: sp.csc_matrix):
+    """B itself, or for a diagonal (lumped) B the elementwise product d * x (no sparse matvec per step)."""
+    n = b.shape[0]
+    if b.nnz != n or not (np.array_equal(b.indices, np.arange(n)) and np.array_equal(b.indptr, np.arange(n + 1))):
+        return b
+    d = b.diagonal()
+    return LinearOperator(b.shape, matvec=lambda x: d * x.ravel(), dtype=np.float64)
 
 
 def _solve_slice_args(args):
@@ -284,7 +298,7 @@ def merge_slices(slices: list[Slice], floor: float = -np.inf) -> tuple[np.ndarra
         upper = s.hi
         if i + 1 < len(slices):
             nxt = slices[i + 1]
-            if nxt.lo >= s.hi:
+            if nxt.lo > s.hi:  # touching at a counted cut is no gap
                 gaps.append((s.hi, nxt.lo))
             else:
                 lo_o, hi_o = max(nxt.lo, lower), s.hi
@@ -334,9 +348,161 @@ def plan_shifts(reference: np.ndarray, k: int, slice_size: int, overlap: float =
     return shifts
 
 
+COUNTED_TOL = 1e-8  # counted slices: a copy Lanczos missed shows as a count mismatch and is re-solved at tol 0
+COUNTED_MARGIN = 4  # values a counted slice's re-solve asks for beyond its count
+
+
+def place_cuts(reference: np.ndarray, start: int, k: int, slice_size: int) -> list[float]:
+    """Cut points for counted slices, about `slice_size` values of `reference` apart.
+
+    `reference` (sorted) predicts the spectrum; from its index `start` on, a cut goes every
+    `slice_size` values, at the widest relative gap of the prediction within a quarter
+    slice of that index (a cut far from any eigenvalue: the slice's edge values converge
+    fast), beyond the prediction at the extrapolated value; the last cut lies a little
+    past the k-th value (2%: the prediction of another body is not exact).
+    """
+    ref = np.sort(np.asarray(reference, dtype=float))
+    value_at = _extrapolation(ref, slice_size)
+    end = k + max(2, k // 50)
+    half_window = max(1, slice_size // 4)
+    cuts, i = [], start
+    while i < end:
+        j = min(i + slice_size, end)  # the cut's nominal count: values below it
+        lo, hi = max(j - 1 - half_window, i), min(j - 1 + half_window, len(ref) - 2)
+        if j == end:
+            lo = max(lo, end - 1)
+        if lo > hi:  # beyond the prediction: no gaps known
+            cuts.append(value_at(j - 0.5))
+            i = j
+            continue
+        g = np.arange(lo, hi + 1)
+        rel_gap = (ref[g + 1] - ref[g]) / np.maximum(np.abs(ref[g + 1]), 1e-300)
+        best = int(g[np.argmax(rel_gap)])
+        cuts.append(float(0.5 * (ref[best] + ref[best + 1])))
+        i = best + 1
+    return cuts
+
+
+def _extrapolation(ref: np.ndarray, slice_size: int):
+    """i -> the i-th value of a spectrum like `ref` (interpolated; beyond it, its last density)."""
+    tail = ref[-min(len(ref), max(4, slice_size)):]
+    slope = (tail[-1] - tail[0]) / max(len(tail) - 1, 1)
+
+    def value_at(i: float) -> float:
+        if i <= len(ref) - 1:
+            return float(np.interp(i, np.arange(len(ref)), ref))
+        return float(ref[-1] + (i - len(ref) + 1) * slope)
+
+    return value_at
+
+
+def _counts(stiffness, mass, cuts: list[float], counts: dict, k: int, slice_size: int, floor: float) -> dict:
+    """ν(A − cB) at every cut; cuts added until the top one counts k, intervals of over 1.6 slices split."""
+    for c in cuts:
+        if c not in counts:
+            counts[c] = negative_count(stiffness, mass, c)
+    for _ in range(4 * (k // max(slice_size, 1) + 4)):
+        cs = sorted(counts)
+        top = cs[-1]
+        if counts[top] < k:  # the prediction was short: one more cut at the density counted so far
+            density = max(counts[top], 1) / (top - floor)
+            want = min(k + max(2, k // 50), counts[top] + slice_size) - counts[top]
+            new = top + want / density
+            counts[new] = negative_count(stiffness, mass, new)
+            continue
+        big = [(lo, hi) for lo, hi in zip(cs, cs[1:]) if counts[hi] - counts[lo] > 1.6 * slice_size]
+        if not big:
+            break
+        for lo, hi in big:
+            parts = int(np.ceil((counts[hi] - counts[lo]) / slice_size))
+            for c in np.linspace(lo, hi, parts + 1)[1:-1]:
+                counts[float(c)] = negative_count(stiffness, mass, float(c))
+    return counts
+
+
+def solve_counted(stiffness, mass, lo: float, hi: float, shift: float, m: int, tol: float) -> Slice:
+    """The eigenvalues in (lo, hi), an interval holding `m` of them (counted), by one shift-invert solve.
+
+    The m values nearest the midpoint `shift` are exactly those in the interval; values
+    found outside it (a missed copy of a multiplet) leave fewer than m inside: the caller
+    compares the count and re-solves.
+    """
+    t0 = time.perf_counter()
+    n = stiffness.shape[0]
+    with threadpool_limits(1):
+        ev = _nearest_eigenvalues(stiffness, mass, shift, min(m, n - 2), tol)
+    return Slice(float(shift), ev[(ev > lo) & (ev < hi)], float(lo), float(hi), time.perf_counter() - t0)
+
+
+def _solve_counted_args(args):
+    return solve_counted(*args)
+
+
+def _counted(stiffness, mass, k: int, slice_size: int, tol: float, pool, reference, t0: float) -> Solution | None:
+    """Counted spectrum slicing: slices between cut points whose eigenvalue counts are known (Sylvester).
+
+    ν(A − cB) at each cut c (one LDLᵀ factorisation, ~1/20 of a slice's Lanczos work) gives the
+    exact number of eigenvalues between two cuts; one shift-invert solve at the interval's
+    midpoint asks for exactly that many (the nearest ones are the interval's), so the slices
+    need no overlap and every interval is proven complete when its count of values found
+    agrees. The lowest interval starts at the first shift (below 0) and is solved there.
+    None when a count still disagrees after a re-solve at tol 0 (the caller then slices
+    with overlaps).
+    """
+    a, b = sp.csc_matrix(stiffness), sp.csc_matrix(mass)
+    floor = _first_shift(a, b)
+    counts = {floor: 0}
+    c0 = time.perf_counter()
+    done: list[Slice] = []
+    if reference is not None and len(reference) >= 8:
+        cuts = place_cuts(reference, 0, k, slice_size)
+    else:
+        first = solve_slice(a, b, floor, slice_size, tol)
+        ev = first.eigenvalues[first.eigenvalues < first.hi]
+        upper = ev[len(ev) // 2:]  # the first cut in the widest relative gap of the upper half
+        if len(upper) < 2:
+            return None
+        g = int(np.argmax(np.diff(upper) / np.maximum(np.abs(upper[1:]), 1e-300)))
+        c1 = float(0.5 * (upper[g] + upper[g + 1]))
+        counts[c1] = negative_count(a, b, c1)
+        if counts[c1] != np.count_nonzero(ev < c1):  # a copy missed (the zero modes): once more at tol 0
+            first = solve_slice(a, b, floor, slice_size, 0.0)
+            ev = first.eigenvalues[first.eigenvalues < first.hi]
+            if counts[c1] != np.count_nonzero(ev < c1):
+                return None
+        done.append(Slice(floor, ev[ev < c1], floor, c1, first.seconds))
+        cuts = [c1] + place_cuts(ev, counts[c1], k, slice_size)
+    counts = _counts(a, b, cuts, counts, k, slice_size, floor)
+    keep = [floor]
+    for c in sorted(counts)[1:]:
+        if counts[c] > counts[keep[-1]]:  # empty intervals merged
+            keep.append(c)
+        if counts[c] >= k:
+            break
+    t_count = time.perf_counter() - c0
+    solved = {s.lo for s in done}
+    jobs = [(a, b, lo, hi, floor if lo == floor else 0.5 * (lo + hi), counts[hi] - counts[lo], tol)
+            for lo, hi in zip(keep, keep[1:]) if lo not in solved]
+    results = list(pool.map(_solve_counted_args, jobs)) if pool is not None and len(jobs) > 1 else \
+        [solve_counted(*j) for j in jobs]
+    slices = sorted(done + results, key=lambda s: s.lo)
+    for i, s in enumerate(slices):
+        want = counts[s.hi] - counts[s.lo]
+        if len(s.eigenvalues) != want:  # re-solved once, to machine precision with a few more values
+            m = min(want + COUNTED_MARGIN, a.shape[0] - 2)
+            slices[i] = s = solve_counted(a, b, s.lo, s.hi, s.shift, m, 0.0)
+        if len(s.eigenvalues) != want:
+            return None
+    values = np.concatenate([s.eigenvalues for s in slices])
+    top = keep[-1]
+    check = InertiaCheck(float(top), int(np.count_nonzero(values < top)), int(counts[top]))
+    return Solution(values[:k], slices, time.perf_counter() - t0, check, t_count)
+
+
 def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_SLICE_SIZE,
                          n_jobs: int | None = None, reference: np.ndarray | None = None,
-                         tol: float = DEFAULT_TOL, max_rounds: int = 8) -> Solution:
+                         tol: float | None = None, max_rounds: int = 8,
+                         counted: bool = True) -> Solution:
     """The `k` smallest eigenvalues of A x = λ B x (zero modes included), sorted.
 
     `reference`: the sorted spectrum of a similar operator (e.g. another body of the
@@ -352,11 +518,17 @@ def smallest_eigenvalues(stiffness, mass, k: int, *, slice_size: int = DEFAULT_S
     # one shift-invert solve is best when the slices would not be much smaller than k
     if k <= 1.5 * slice_size or k + slice_size >= n - 2:
         # two values beyond k: the inertia check's cut can then sit between values found
+        tol = DEFAULT_TOL if tol is None else tol
         slices = [solve_slice(stiffness, mass, _first_shift(stiffness, mass), min(k + 2, n - 2), tol)]
         return _proven(stiffness, mass, slices, k, tol, None, t0)
     slices: list[Slice] = []
     pool = _executor(n_jobs)
     try:
+        if counted:
+            sol = _counted(stiffness, mass, k, slice_size, COUNTED_TOL if tol is None else tol, pool, reference, t0)
+            if sol is not None:
+                return sol
+        tol = DEFAULT_TOL if tol is None else tol
         if reference is None or len(reference) < 8:
             first = solve_slice(stiffness, mass, _first_shift(stiffness, mass), slice_size, tol)
             slices.append(first)
