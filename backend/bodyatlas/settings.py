@@ -71,6 +71,7 @@ class Settings(BaseSettings):
     # hard limit + `reaper_grace_s` (its worker is gone) and ends jobs that used up their deliveries.
     reaper_interval_s: float = 60.0  # 0 = off
     reaper_grace_s: float = 120.0
+    analysis_wait_s: float = 86_400.0  # an analysis waits this long for its dataset's unfinished bodies, then FAILURE
     synth_batch: int = 25  # rows synthesised together by one task (the optimiser is batched)
     spectrum_operator: str = "mds"  # default operator and number of eigenvalues of a new dataset
     spectrum_k: int = 300

@@ -6,12 +6,16 @@ import time
 
 from sqlalchemy import update
 
+from bodyatlas.settings import get_settings
 from bodyatlas.store.models import Analysis, Job, utcnow
 from bodyatlas.store.repositories import BodyRepository, JobRepository
 from bodyatlas.worker import analysis as analysis_mod
 from bodyatlas.worker.app import celery_app
 from bodyatlas.worker.context import JobReporter, jsonable, store
 from bodyatlas.worker.tasks.base import BodyAtlasTask, DeliveriesExhausted, end_job, guarded, in_flight
+
+
+WAIT_POLL_S = 5.0  # an analysis queued before its dataset's bodies finished looks again this often
 
 
 @celery_app.task(name="bodyatlas.heavy.analysis", base=BodyAtlasTask, bind=True, stage="analysis")
@@ -27,13 +31,20 @@ def run_analysis(self, analysis_id: str, job_id: str) -> dict:
             return {"analysis_id": analysis_id, "skipped": a.state.lower()}
         waiting = BodyRepository(s).n_unfinished(a.dataset_id)
         dataset_id, params = a.dataset_id, dict(a.params)
-    if waiting:
-        job.update(state="STARTED", stage="waiting", message=f"waiting for {waiting} bodies to finish")
-        raise self.retry(countdown=5, max_retries=None)
 
     def failed(message: str) -> dict:
         end_job(job_id, message, analysis_id=analysis_id)
         return {"analysis_id": analysis_id, "ok": False}
+
+    if waiting:
+        wait_s = get_settings().analysis_wait_s
+        waits = max(1, int(wait_s // WAIT_POLL_S))
+        if (self.request.retries or 0) >= waits:
+            return failed(f"analysis: {waiting} bodies of the dataset had not finished after {wait_s:g} s of waiting "
+                          "(BODYATLAS_ANALYSIS_WAIT_S); start the analysis again once they have")
+        job.update(state="STARTED", stage="waiting", message=f"waiting for {waiting} bodies to finish")
+        # an explicit bound: max_retries=None in Task.retry means the task's default (3: 15 s of waiting)
+        raise self.retry(countdown=WAIT_POLL_S, max_retries=waits + 1)
 
     try:
         with in_flight(job_id, "analysis"):
