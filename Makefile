@@ -53,10 +53,14 @@ run: install
 chromium:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
 
-# Two test processes, a file each at a time (a module's services and their order stay together).
+# Two test processes, a file each at a time (a module's services and their order stay together), one
+# thread each: two processes of two OpenMP/BLAS/numba/torch threads on two cores spin against each other
+# (UMAP's test took 451 s instead of 12 s that way).
 TEST_PROCESSES ?= 2
+TEST_THREADS ?= 1
 test: install chromium
-	$(VENV)/bin/pytest -n $(TEST_PROCESSES) --dist loadfile
+	OMP_NUM_THREADS=$(TEST_THREADS) OPENBLAS_NUM_THREADS=$(TEST_THREADS) MKL_NUM_THREADS=$(TEST_THREADS) \
+	NUMBA_NUM_THREADS=$(TEST_THREADS) $(VENV)/bin/pytest -n $(TEST_PROCESSES) --dist loadfile
 
 # Known vulnerabilities of the locked dependencies. Exit 2 (and says so) when the vulnerability
 # service could not audit every package: that is not a pass.
