@@ -198,7 +198,6 @@ def main(argv=None) -> int:
     p.add_argument("--rows", type=int, default=3, help="ANSUR rows per sex")
     p.add_argument("--scan", action="store_true", help="also a scan with its landmarks (make_scans.py)")
     p.add_argument("--timeout", type=float, default=1200)
-    p.add_argument("--min-attempts", type=int, default=1, help="wait-dataset: a job started this often (redelivered)")
     args = p.parse_args(argv)
     api = Api(args.url, args.key)
     if args.step == "pipeline":
@@ -211,6 +210,8 @@ def main(argv=None) -> int:
             jobs = api.call("GET", f"/jobs?dataset_id={args.dataset}&state=STARTED")["items"]
             if jobs:
                 print(f"compose-test: job {jobs[0]['id']} STARTED ({jobs[0].get('stage')})", flush=True)
+                if args.state:  # the job to see redelivered: the worker's log names its task `<job id>-<stage>`
+                    args.state.write_text(json.dumps({"job": jobs[0]["id"], "stage": jobs[0].get("stage")}))
                 return 0
             time.sleep(1)
         sys.exit(f"compose-test: no job of dataset {args.dataset} started in {args.timeout:.0f} s")
@@ -220,9 +221,9 @@ def main(argv=None) -> int:
             sys.exit(f"compose-test: dataset {args.dataset} ended {ds['bodies']}")
         jobs = api.call("GET", f"/datasets/{args.dataset}/jobs?limit=100")["items"]
         attempts = max(j.get("attempts") or 0 for j in jobs)
+        # attempts count Celery retries (rows waiting for their batch retry), not redeliveries: the script reads
+        # the worker's log for those
         print(f"compose-test: dataset {args.dataset}: {ds['bodies']}, most attempts of a job {attempts}", flush=True)
-        if attempts < args.min_attempts:
-            sys.exit(f"compose-test: no job of dataset {args.dataset} was started {args.min_attempts} times")
     else:
         still_there(api, json.loads(args.state.read_text()))
     return 0

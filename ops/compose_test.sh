@@ -25,6 +25,11 @@ fi
 export DOCKER_BUILDKIT=1 COMPOSE_DOCKER_CLI_BUILD=1
 PY=${PYTHON:-.venv/bin/python}
 [[ -x $PY ]] || PY=python3
+# The host-side helpers need PyYAML; the scan step also numpy, trimesh and anny (benchmarks/make_scans.py):
+# in a clean clone without `make install`, point PYTHON at a venv that has them (or COMPOSE_TEST_SCAN=0).
+need=yaml; [[ ${COMPOSE_TEST_SCAN:-1} == 0 ]] || need="yaml, numpy, trimesh, anny"
+"$PY" -c "import $need" 2>/dev/null \
+  || fail "$PY cannot import $need (make install, or PYTHON=/path/to/venv/bin/python, or COMPOSE_TEST_SCAN=0)"
 PORT=${BODYATLAS_PORT:-18000}
 export BODYATLAS_PORT=$PORT FLOWER_BASIC_AUTH=${FLOWER_BASIC_AUTH:-compose:test-$RANDOM$RANDOM}
 CA_BUNDLE=${CA_BUNDLE:-/etc/ssl/certs/ca-certificates.crt}
@@ -43,10 +48,11 @@ trap 'rm -rf "$STATE"; [[ ${COMPOSE_TEST_KEEP:-0} == 1 ]] || "${DC[@]}" down -v 
 if ! docker image inspect bodyatlas-local/debian:bookworm >/dev/null 2>&1; then
   command -v debootstrap >/dev/null || fail "no debootstrap (apt-get install debootstrap)"
   say "base image: debootstrap bookworm (once)"
-  root=$(mktemp -d)
+  t0=$(t_now); root=$(mktemp -d)
   debootstrap --variant=minbase bookworm "$root" http://deb.debian.org/debian >/dev/null
   tar -C "$root" -c . | docker import - bodyatlas-local/debian:bookworm >/dev/null
   rm -rf "$root"
+  say "base image in $(( $(t_now) - t0 )) s (load $(load))"
 fi
 secret=()
 [[ -s $CA_BUNDLE ]] && secret=(--secret "id=ca_bundle,src=$CA_BUNDLE")
@@ -72,7 +78,8 @@ t_base=$(( $(t_now) - t0 )); t0=$(t_now)
 build -t $IMAGE --build-arg PYTHON_IMAGE=bodyatlas-local/python:3.11-bookworm \
   --build-arg NODE_IMAGE=bodyatlas-local/node:20-bookworm .
 t_build=$(( $(t_now) - t0 ))
-say "images: base/services ${t_base} s, bodyatlas ${t_build} s ($(docker image inspect -f '{{.Size}}' $IMAGE | awk '{printf "%.2f GB", $1/1e9}'), load $(load))"
+size=$(docker image inspect -f '{{.Size}}' $IMAGE | awk '{printf "%.2f GB", $1/1e9}')
+say "images: base/services ${t_base} s, bodyatlas ${t_build} s ($size, load $(load))"
 [[ $(docker run --rm $IMAGE id -u) != 0 ]] || fail "the image runs as root"
 
 # ---- up --------------------------------------------------------------------------------------
@@ -113,14 +120,20 @@ say "pipeline ${t_pipe} s (load $(load))"
 t0=$(t_now)
 "${DRIVE[@]}" slow-job --state "$STATE/kill.json" --rows 12
 ds=$("$PY" -c "import json; print(json.load(open('$STATE/kill.json'))['dataset'])")
-"${DRIVE[@]}" wait-running --dataset "$ds" --timeout 300
+"${DRIVE[@]}" wait-running --dataset "$ds" --timeout 300 --state "$STATE/running.json"
 sleep 3
 cid=$("${DC[@]}" ps -q worker | head -1)
+t_killed=$(t_now)
 docker kill "$cid" >/dev/null
 say "killed worker $(docker inspect -f '{{.Name}}' "$cid") mid-job"
 sleep 3
 [[ $(docker inspect -f '{{.State.Running}}' "$cid") == true ]] || docker start "$cid" >/dev/null
-"${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200 --min-attempts 2
+"${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200
+# Redelivered: the task the killed worker was running (Redis gives an unacknowledged message back after the
+# visibility timeout, under the same task id) is received again by a heavy worker after the kill.
+task=$("$PY" -c "import json; j = json.load(open('$STATE/running.json')); print(f\"{j['job']}-{j['stage']}\")")
+for c in $("${DC[@]}" ps -q worker); do docker logs --since "$t_killed" "$c" 2>&1; done \
+  | grep -q -F "[$task] received" || fail "the killed worker's task $task was not received again after the kill"
 t_kill=$(( $(t_now) - t0 ))
 say "the killed worker's job was redelivered and finished: ${t_kill} s from upload"
 
@@ -148,7 +161,9 @@ if [[ ${COMPOSE_TEST_SCALE:-1} == 1 ]]; then
     (( n > 0 )) && busy=$((busy + 1))
   done
   (( busy == 2 )) || fail "scaled to 2 heavy workers but $busy took work"
-  say "worker=2: both took work ($(( $(t_now) - t0 )) s)"
+  t_scale=$(( $(t_now) - t0 ))
+  say "worker=2: both took work (${t_scale} s)"
 fi
 
-say "PASSED. times: build ${t_build} s, up ${t_up} s, pipeline ${t_pipe} s, kill+redelivery ${t_kill} s, down+up ${t_restart} s; load $(load); commit $(git rev-parse --short HEAD)"
+say "PASSED. times: base/services ${t_base} s, build ${t_build} s ($size), up ${t_up} s, pipeline ${t_pipe} s," \
+    "kill+redelivery ${t_kill} s, down+up ${t_restart} s, worker=2 ${t_scale:-skipped} s; load $(load); commit $(git rev-parse --short HEAD)"
