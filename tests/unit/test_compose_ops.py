@@ -1,11 +1,15 @@
 """The shipped compose file, read as compose would (YAML + `${VAR:-default}`): version tags, the
 database password as a secret file, resource limits, the readiness health check, JSON logs.
 
-`docker-compose config` cannot run where no compose is installed; this checks the keys it would use."""
+These checks need no compose; where `docker-compose` is installed, `docker-compose config` validates both
+file sets too (ops/compose_test.sh builds and runs the stack itself)."""
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -93,3 +97,22 @@ def test_the_api_health_check_is_readiness_and_logs_are_json():
     from bodyatlas.settings import Settings
 
     assert Settings.model_fields["log_format"].default == "text"  # `make run` locally: readable lines
+
+
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="no docker-compose installed")
+@pytest.mark.parametrize("files", [("docker-compose.yml",), ("docker-compose.yml", "ops/compose.test.yml")])
+def test_docker_compose_config_accepts_the_files(files, tmp_path):
+    pw = tmp_path / "postgres_password"
+    pw.write_text("x\n")
+    env = {**os.environ, "BODYATLAS_PG_PASSWORD_FILE": str(pw), "FLOWER_BASIC_AUTH": "u:p"}
+    env.pop("BODYATLAS_VERSION", None)  # the default tag, the package version
+    args = ["docker-compose", "-p", "bodyatlas-config-check", *(a for f in files for a in ("-f", str(REPO / f)))]
+    out = subprocess.run([*args, "config"], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and not out.stderr.strip(), out.stderr  # no error, no warning
+    services = yaml.safe_load(out.stdout)["services"]
+    assert set(services) == {"api", "worker", "worker-light", "redis", "postgres", "flower"}
+    assert services["worker"]["image"] == f"bodyatlas:{__version__}"
+    # Flower refuses to start without its password
+    del env["FLOWER_BASIC_AUTH"]
+    out = subprocess.run([*args, "config", "-q"], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and "FLOWER_BASIC_AUTH" in out.stderr
