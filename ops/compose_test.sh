@@ -101,6 +101,14 @@ wait_healthy 600
 t_up=$(( $(t_now) - t0 ))
 say "up and healthy (api, worker, worker-light, redis, postgres; flower running) in ${t_up} s (load $(load))"
 "${DC[@]}" ps
+# The compose file's limits reach the engine (mem_limit, cpus) and the app runs as its own user
+for svc in api worker worker-light; do
+  c=$("${DC[@]}" ps -q "$svc" | head -1)
+  read -r mem cpu user < <(docker inspect -f '{{.HostConfig.Memory}} {{.HostConfig.NanoCpus}} {{.Config.User}}' "$c")
+  (( mem > 0 && cpu > 0 )) || fail "$svc has no memory or CPU limit (memory $mem, nano-CPUs $cpu)"
+  [[ $(docker exec "$c" id -u) != 0 ]] || fail "$svc runs as root"
+  say "$svc: memory limit $(( mem / 1024 / 1024 )) MiB, $(awk "BEGIN {print $cpu / 1e9}") CPUs, user ${user:-?}"
+done
 curl -fsS -o /dev/null -u "$FLOWER_BASIC_AUTH" "http://127.0.0.1:5555/api/workers" \
   && say "flower answers behind its password" || say "flower did not answer on 127.0.0.1:5555"
 
@@ -108,6 +116,12 @@ KEY=$("${DC[@]}" exec -T api bodyatlas keys create --name compose-test --json \
       | "$PY" -c "import json, sys; print(json.load(sys.stdin)['token'])")
 DRIVE=("$PY" ops/compose_drive.py --url "$URL" --key "$KEY")
 curl -s -o /dev/null -w '%{http_code}' "$URL/api/v1/datasets" | grep -q 401 || fail "the API answers without a key"
+# JSON log lines (BODYATLAS_LOG_FORMAT=json): the API's access line of that refusal
+docker logs --tail 10 "$("${DC[@]}" ps -q api)" 2>&1 | "$PY" -c "
+import json, sys
+lines = [json.loads(l) for l in sys.stdin if l.startswith('{')]
+assert any(l['logger'] == 'bodyatlas.api.access' and ' 401 ' in l['message'] and l['request_id'] for l in lines), lines
+" || fail "the API's log lines are not JSON with a request id"
 
 # ---- the pipeline ----------------------------------------------------------------------------
 t0=$(t_now)
