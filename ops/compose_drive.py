@@ -210,8 +210,6 @@ def main(argv=None) -> int:
             jobs = api.call("GET", f"/jobs?dataset_id={args.dataset}&state=STARTED")["items"]
             if jobs:
                 print(f"compose-test: job {jobs[0]['id']} STARTED ({jobs[0].get('stage')})", flush=True)
-                if args.state:  # the job to see redelivered: the worker's log names its task `<job id>-<stage>`
-                    args.state.write_text(json.dumps({"job": jobs[0]["id"], "stage": jobs[0].get("stage")}))
                 return 0
             time.sleep(1)
         sys.exit(f"compose-test: no job of dataset {args.dataset} started in {args.timeout:.0f} s")

@@ -134,18 +134,33 @@ say "pipeline ${t_pipe} s (load $(load))"
 t0=$(t_now)
 "${DRIVE[@]}" slow-job --state "$STATE/kill.json" --rows 12
 ds=$("$PY" -c "import json; print(json.load(open('$STATE/kill.json'))['dataset'])")
-"${DRIVE[@]}" wait-running --dataset "$ds" --timeout 300 --state "$STATE/running.json"
-sleep 3
+"${DRIVE[@]}" wait-running --dataset "$ds" --timeout 300
 cid=$("${DC[@]}" ps -q worker | head -1)
+# The task the heavy worker (one process) is running, as the worker itself says: the same id twice 3 s apart
+# is the batch mid-fit (a row's task waiting for that batch only passes through)
+active() {
+  docker exec "$cid" sh -c 'celery -A bodyatlas.worker.app:celery_app inspect active -d "celery@$HOSTNAME" --timeout 20 --json' \
+    2>/dev/null | "$PY" -c "
+import json, sys
+text = sys.stdin.read()
+replies = json.JSONDecoder().raw_decode(text[text.index('{'):])[0] if '{' in text else {}
+print(' '.join(t['id'] for ts in replies.values() for t in ts))" || true
+}
+task=; prev=
+for _ in $(seq 40); do
+  now=$(active)
+  if [[ -n $now && $now == "$prev" && $now != *' '* ]]; then task=$now; break; fi
+  prev=$now; sleep 3
+done
+[[ -n $task ]] || fail "the heavy worker was not seen running one task for 3 s (celery inspect active: '${prev}')"
 t_killed=$(t_now)
 docker kill "$cid" >/dev/null
-say "killed worker $(docker inspect -f '{{.Name}}' "$cid") mid-job"
+say "killed worker $(docker inspect -f '{{.Name}}' "$cid") running task $task"
 sleep 3
 [[ $(docker inspect -f '{{.State.Running}}' "$cid") == true ]] || docker start "$cid" >/dev/null
 "${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200
 # Redelivered: the task the killed worker was running (Redis gives an unacknowledged message back after the
 # visibility timeout, under the same task id) is received again by a heavy worker after the kill.
-task=$("$PY" -c "import json; j = json.load(open('$STATE/running.json')); print(f\"{j['job']}-{j['stage']}\")")
 for c in $("${DC[@]}" ps -q worker); do docker logs --since "$t_killed" "$c" 2>&1; done \
   | grep -q -F "[$task] received" || fail "the killed worker's task $task was not received again after the kill"
 t_kill=$(( $(t_now) - t0 ))
