@@ -161,8 +161,11 @@ sleep 3
 "${DRIVE[@]}" wait-dataset --dataset "$ds" --timeout 1200
 # Redelivered: the task the killed worker was running (Redis gives an unacknowledged message back after the
 # visibility timeout, under the same task id) is received again by a heavy worker after the kill.
-for c in $("${DC[@]}" ps -q worker); do docker logs --since "$t_killed" "$c" 2>&1; done \
-  | grep -q -F "[$task] received" || fail "the killed worker's task $task was not received again after the kill"
+for c in $("${DC[@]}" ps -q worker); do docker logs --since "$t_killed" "$c" 2>&1; done > "$STATE/after-kill.log"
+if ! grep -q -F "[$task] received" "$STATE/after-kill.log"; then
+  grep -F "${task%-*}" "$STATE/after-kill.log" | tail -20
+  fail "the killed worker's task $task was not received again after the kill (its lines since the kill above)"
+fi
 t_kill=$(( $(t_now) - t0 ))
 say "the killed worker's job was redelivered and finished: ${t_kill} s from upload"
 
