@@ -198,7 +198,6 @@ def main(argv=None) -> int:
     p.add_argument("--rows", type=int, default=3, help="ANSUR rows per sex")
     p.add_argument("--scan", action="store_true", help="also a scan with its landmarks (make_scans.py)")
     p.add_argument("--timeout", type=float, default=1200)
-    p.add_argument("--min-attempts", type=int, default=1, help="wait-dataset: a job started this often (redelivered)")
     args = p.parse_args(argv)
     api = Api(args.url, args.key)
     if args.step == "pipeline":
@@ -220,9 +219,9 @@ def main(argv=None) -> int:
             sys.exit(f"compose-test: dataset {args.dataset} ended {ds['bodies']}")
         jobs = api.call("GET", f"/datasets/{args.dataset}/jobs?limit=100")["items"]
         attempts = max(j.get("attempts") or 0 for j in jobs)
+        # attempts count Celery retries (rows waiting for their batch retry), not redeliveries: the script reads
+        # the worker's log for those
         print(f"compose-test: dataset {args.dataset}: {ds['bodies']}, most attempts of a job {attempts}", flush=True)
-        if attempts < args.min_attempts:
-            sys.exit(f"compose-test: no job of dataset {args.dataset} was started {args.min_attempts} times")
     else:
         still_there(api, json.loads(args.state.read_text()))
     return 0
