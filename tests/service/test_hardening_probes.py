@@ -120,16 +120,19 @@ def test_unbounded_analysis_parameters_and_bad_deltas_are_refused(probed):
         assert status == 422 and why in out["detail"], out
 
 
-def test_a_chart_export_carries_no_formulas(probed):
+def test_a_chart_export_carries_no_formulas_and_no_bare_lines(probed):
     svc, _env, _data, auth = probed
-    chart = {"name": "=cmd|' /C calc'!A0", "unit": "cm", "dims": ["chest_girth"], "sizes": [
+    chart = {"name": "brand\n=cmd|' /C calc'!A0", "unit": "cm", "dims": ["chest_girth"], "sizes": [
         {"label": "=HYPERLINK(\"http://x\")", "ranges": {"chest_girth": [80, 90]}},
         {"label": "@SUM(A1)", "ranges": {"chest_girth": [90, 100]}}]}
     made = svc.ok("POST", "/size-charts", 201, body=chart, headers=auth)
     status, _h, text = _raw(svc, "GET", f"/api/v1/size-charts/{made['id']}/chart.csv", headers=auth)
     assert status == 200
-    cells = [c for row in csv.reader(io.StringIO(text.decode())) for c in row]
+    rows = list(csv.reader(io.StringIO(text.decode())))
+    cells = [c for row in rows for c in row]
     assert cells and not [c for c in cells if c.lstrip().startswith(("=", "+", "-", "@"))], text
+    # the newline in the name made no bare line: name, unit, header, min and max rows
+    assert len(text.decode().splitlines()) == 5 and rows[0][0].startswith("# name: brand "), text
 
 
 def test_the_rate_limit_counts_the_verified_key_and_a_revoked_key_stops_at_once(probed):
