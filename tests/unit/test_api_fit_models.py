@@ -55,7 +55,7 @@ def setup(app_with, anny_bodies):
     return c, ds, ids
 
 
-def _run(c, req):
+def _run(c, req, chart=None):
     from bodyatlas.worker.tasks import fit_models
 
     r = c.post("/api/v1/fit-models", json=req)
@@ -66,7 +66,7 @@ def _run(c, req):
     assert pending["state"] == "PENDING" and "sizes" not in pending
     from bodyatlas.sizing.io import builtin_chart
 
-    chart = builtin_chart(req["chart_id"]).to_dict()  # what the service queues with the job
+    chart = chart or builtin_chart(req["chart_id"]).to_dict()  # what the service queues with the job
     fit_models.apply(args=[job["id"], {"strict": False, "gender": None, **req, "chart": chart}], task_id=job["id"])
     return c.get(f"/api/v1/fit-models/{job['id']}").json()
 
@@ -151,3 +151,21 @@ def test_bad_fit_model_requests_are_problems_with_a_reason(setup, app_with):
     curve = c.post("/api/v1/size-charts/curve", json={"dataset_id": ds, "dims": ["chest_girth"], "width": [4],
                                                        "unit": "in"}).json()
     assert c.get(f"/api/v1/fit-models/{curve['id']}").status_code == 404
+
+
+def test_size_labels_with_slashes_and_spaces_have_their_glbs(setup):
+    """Combined sizes ("S/M") are common labels: each size's GLB URL works as given, whatever the label holds."""
+    c, ds, _ = setup
+    made = c.post("/api/v1/size-charts", json={"name": "combined", "unit": "in", "dims": ["chest_girth"], "sizes": [
+        {"label": "S/M", "ranges": {"chest_girth": [30, 38]}},
+        {"label": "L XL", "ranges": {"chest_girth": [38, 46]}},
+        {"label": "2X/3X/4X", "ranges": {"chest_girth": [46, 60]}}]})
+    assert made.status_code == 201, made.text
+    chart = c.get(f"/api/v1/size-charts/{made.json()['id']}").json()
+    out = _run(c, {"chart_id": chart["id"], "dataset_id": ds}, chart=chart)
+    served = [row for row in out["sizes"] if row.get("glb")]
+    assert {row["label"] for row in served} >= {"S/M", "L XL"}, out["sizes"]
+    for row in served:
+        r = c.get(row["glb"])
+        assert r.status_code == 200 and r.content[:4] == b"glTF", (row["label"], r.status_code)
+        assert "/" not in r.headers["content-disposition"].split("filename=")[1].strip('"'), r.headers

@@ -1,5 +1,6 @@
 """Fit models: per size of a chart on a dataset, the representative body of its people (queued), its GLB."""
 
+import re
 from typing import Literal
 
 from fastapi import APIRouter, Depends, Query, Request, Response
@@ -39,7 +40,7 @@ def result(job_id: str, s: Session = Depends(db_session), t: Tenant = Depends(te
     return service.fit_models_out(s, job_id, t, API_PREFIX)
 
 
-@router.get("/{job_id}/sizes/{label}/mesh.{fmt}", response_class=Response,
+@router.get("/{job_id}/sizes/{label:path}/mesh.{fmt}", response_class=Response,
             responses={**MESH_RESPONSES, **errors(404, 409, 410, 422)})
 def mesh(job_id: str, label: str, request: Request, fmt: str = MESH_FORMAT,
          body: Literal["average", "medoid"] = Query("average", description="the vertex mean of the size's people, "
@@ -48,4 +49,4 @@ def mesh(job_id: str, label: str, request: Request, fmt: str = MESH_FORMAT,
          blobs: FolderBlobStore = Depends(blob_store), t: Tenant = Depends(tenant)) -> Response:
     """One size's fit model as a mesh: glb (Y up, m, feet on the floor), ply or obj (Z up, mm), with an ETag."""
     return mesh_response(request, service.size_body(s, job_id, label, body, t), fmt, blobs, options,
-                         filename=f"fit-model-{label}-{body}")
+                         filename=f"fit-model-{re.sub(r'[^A-Za-z0-9._-]+', '_', label)}-{body}")

@@ -7,6 +7,8 @@ clusters; the worker task (`worker/tasks/sizing.py: fit_models`) computes them.
 
 from __future__ import annotations
 
+from urllib.parse import quote
+
 from sqlalchemy.orm import Session
 
 from bodyatlas.api.schemas import FitModelsRequest
@@ -51,7 +53,8 @@ def fit_models_out(s: Session, job_id: str, tenant: Tenant, prefix: str) -> dict
         out.update(job.result)
         for row in out.get("sizes", []):
             if row.get("representative_body_id"):
-                row["glb"] = f"{prefix}/fit-models/{job.id}/sizes/{row['label']}/mesh.glb"
+                # quoted, "/" kept: the route takes the label as a path ("S/M" is a size label)
+                row["glb"] = f"{prefix}/fit-models/{job.id}/sizes/{quote(row['label'], safe='/')}/mesh.glb"
     return out
 
 
