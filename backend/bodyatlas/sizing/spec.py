@@ -489,10 +489,15 @@ def grading_rows(g: dict, unit: str, chart_name: str = "") -> list[list]:
 
 def grading_to_csv(g: dict, unit: str, chart_name: str = "", delimiter: str = ",", decimal: str = ".") -> str:
     """The grading table as CSV (`grading_rows`), with the delimiter and decimal mark asked for."""
+    return _rows_to_csv(grading_rows(g, unit, chart_name), delimiter, decimal)
+
+
+def _rows_to_csv(rows, delimiter: str, decimal: str) -> str:
+    """Rows as CSV text: numbers written with the decimal mark, cells split by the delimiter."""
     delim, dec = _delimiter(delimiter), _decimal(decimal)
     buf = io.StringIO()
     w = csv.writer(buf, delimiter=delim, lineterminator="\n")
-    for row in grading_rows(g, unit, chart_name):
+    for row in rows:
         w.writerow([format_number(c, dec) if isinstance(c, float) else c for c in row])
     return buf.getvalue()
 
@@ -531,12 +536,7 @@ def chart_from_spec_csv(text: str, delimiter: str | None = None, decimal: str | 
 def chart_to_spec_csv(chart: SizeChart, delimiter: str = ",", decimal: str = ".", unit: str | None = None,
                       layout: str = "values") -> str:
     """The chart as a spec-sheet CSV with the delimiter and decimal mark asked for."""
-    delim, dec = _delimiter(delimiter), _decimal(decimal)
-    buf = io.StringIO()
-    w = csv.writer(buf, delimiter=delim, lineterminator="\n")
-    for row in chart_to_rows(chart, unit, layout):
-        w.writerow([format_number(c, dec) if isinstance(c, float) else c for c in row])
-    return buf.getvalue()
+    return _rows_to_csv(chart_to_rows(chart, unit, layout), delimiter, decimal)
 
 
 def _delimiter(d: str) -> str:

@@ -88,32 +88,30 @@ def _guarded_connection(address, timeout, source_address=None, *, allowed=()):
                              "address and not in BODYATLAS_WEBHOOK_ALLOWED_NETWORKS")
 
 
-class _GuardedHTTP(http.client.HTTPConnection):
+class _Guarded:
+    """A connection that connects only through `_guarded_connection` to `allowed` networks, or a handler
+    that opens such connections (a handler only reads `allowed`)."""
+
     def __init__(self, *args, allowed=(), **kwargs):
         super().__init__(*args, **kwargs)
-        self._create_connection = functools.partial(_guarded_connection, allowed=allowed)
-
-
-class _GuardedHTTPS(http.client.HTTPSConnection):
-    def __init__(self, *args, allowed=(), **kwargs):
-        super().__init__(*args, **kwargs)
-        self._create_connection = functools.partial(_guarded_connection, allowed=allowed)
-
-
-class _GuardedHTTPHandler(urllib.request.HTTPHandler):
-    def __init__(self, allowed):
-        super().__init__()
         self.allowed = allowed
+        self._create_connection = functools.partial(_guarded_connection, allowed=allowed)
 
+
+class _GuardedHTTP(_Guarded, http.client.HTTPConnection):
+    pass
+
+
+class _GuardedHTTPS(_Guarded, http.client.HTTPSConnection):
+    pass
+
+
+class _GuardedHTTPHandler(_Guarded, urllib.request.HTTPHandler):
     def http_open(self, req):
         return self.do_open(functools.partial(_GuardedHTTP, allowed=self.allowed), req)
 
 
-class _GuardedHTTPSHandler(urllib.request.HTTPSHandler):
-    def __init__(self, allowed):
-        super().__init__()
-        self.allowed = allowed
-
+class _GuardedHTTPSHandler(_Guarded, urllib.request.HTTPSHandler):
     def https_open(self, req):
         return self.do_open(functools.partial(_GuardedHTTPS, allowed=self.allowed), req, context=self._context)
 
@@ -125,8 +123,8 @@ class _NoRedirects(urllib.request.HTTPRedirectHandler):
 
 def post(url: str, body: bytes, headers: dict, timeout_s: float, allowed=()) -> tuple[int | None, str | None, bool]:
     """POST `body` to `url` through the destination guard: (status or None, error or None, refused)."""
-    opener = urllib.request.build_opener(urllib.request.ProxyHandler({}), _GuardedHTTPHandler(allowed),
-                                         _GuardedHTTPSHandler(allowed), _NoRedirects())
+    opener = urllib.request.build_opener(urllib.request.ProxyHandler({}), _GuardedHTTPHandler(allowed=allowed),
+                                         _GuardedHTTPSHandler(allowed=allowed), _NoRedirects())
     request = urllib.request.Request(url, data=body, method="POST", headers=headers)
     try:
         with opener.open(request, timeout=timeout_s) as r:
