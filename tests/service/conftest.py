@@ -150,6 +150,14 @@ class Services:
         raise AssertionError(f"job {job_id} did not reach {states} in {timeout} s: {job}")
 
 
+def create_key(env: dict[str, str], name: str, *flags: str) -> dict:
+    """`bodyatlas keys create --name NAME [--admin] --json` against the services' store: {"id", "token", ...}."""
+    out = subprocess.run([sys.executable, "-m", "bodyatlas.cli", "keys", "create", "--name", name, *flags, "--json"],
+                         env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
 def service_env(data: Path, database_url: str | None, **extra) -> dict[str, str]:
     env = dict(os.environ, BODYATLAS_DATA_DIR=str(data), BODYATLAS_BROKER_URL=REDIS_URL,
                BODYATLAS_RESULT_BACKEND=REDIS_URL, BODYATLAS_BLOB_DIR=str(data / "blobs"),

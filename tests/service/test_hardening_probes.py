@@ -25,19 +25,15 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import REPO, Services, _flush_redis, free_port, service_env
+from .conftest import REPO, Services, _flush_redis, create_key, free_port, service_env
 
 pytestmark = pytest.mark.service
 
 CHART_CSV = b"# unit: in\ndim,S,M\nchest (min),30,34\nchest (max),34,38\n"
 
 
-def _key(env, name, admin=False):
-    out = subprocess.run([sys.executable, "-m", "bodyatlas.cli", "keys", "create", "--name", name, "--json",
-                          *(["--admin"] if admin else [])], env=env, cwd=REPO, capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout)
+def _key(env, name):
+    return create_key(env, name)
 
 
 def _blob_files(root: Path) -> set[str]:

@@ -2,23 +2,17 @@
 dataset and the bodies, meshes and jobs the worker made in it (another's answer 404, as a missing one
 does); an admin key sees both and deletes either."""
 
-import json
-import subprocess
-import sys
 import time
 
 import pytest
 
-from .conftest import REPO, Services, _flush_redis, service_env
+from .conftest import Services, _flush_redis, create_key, service_env
 
 ROWS = b"id,gender,stature,chest_girth,waist_girth,unit\na,male,1750,980,850,mm\n"
 
 
 def _key(env, name, *flags):
-    out = subprocess.run([sys.executable, "-m", "bodyatlas.cli", "keys", "create", "--name", name, *flags, "--json"],
-                         env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    return {"X-API-Key": json.loads(out.stdout)["token"]}
+    return {"X-API-Key": create_key(env, name, *flags)["token"]}
 
 
 @pytest.fixture(scope="module")

@@ -11,15 +11,13 @@ from __future__ import annotations
 import hashlib
 import hmac
 import json
-import subprocess
-import sys
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from .conftest import REPO, Services, _flush_redis, free_port, service_env
+from .conftest import Services, _flush_redis, create_key, free_port, service_env
 
 pytestmark = pytest.mark.service
 
@@ -59,10 +57,7 @@ class Receiver:
 
 
 def _key(env, name):
-    out = subprocess.run([sys.executable, "-m", "bodyatlas.cli", "keys", "create", "--name", name, "--json"], env=env,
-                         cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout)["token"]
+    return create_key(env, name)["token"]
 
 
 @pytest.fixture(scope="module")
